@@ -1,0 +1,1 @@
+"""Contracts shared by every Hubot process: config, key space, messages, CAN, joints."""

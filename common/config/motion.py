@@ -1,0 +1,29 @@
+"""Config section for the motion process's servo side and behaviour layer."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from common.config import _fields as f
+
+MODES = ("search", "interaction", "imitation", "auto")
+DIAGNOSTICS = ("none", "wave", "hold")
+
+
+@dataclass
+class MotionConfig:
+    """Start-up mode, the diagnostic motion and where learned knowledge lives."""
+
+    mode: str = "auto"
+    #: A clearly named test motion that exercises sensing-free parts of the chain.
+    diagnostic: str = "none"
+    #: Directory for the knowledge base and trial history (created if missing).
+    data_dir: str = "~/.local/share/hubot"
+    #: Period of hubot/motion/state publications (s); the queryable answers any time.
+    state_period_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        s = "motion"
+        f.choice(s, "mode", self.mode, MODES)
+        f.choice(s, "diagnostic", self.diagnostic, DIAGNOSTICS)
+        f.text(s, "data_dir", self.data_dir)
+        f.number(s, "state_period_s", self.state_period_s, lo=0.05, hi=60.0)

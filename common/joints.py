@@ -1,0 +1,73 @@
+"""The joint table: names, CAN node IDs and limits of every servo, in one place.
+
+The URDF in ``sim/urdf/hubot.urdf`` must agree with it (``tests/test_joints_urdf.py``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One servo: its URDF joint name, CAN node ID and limits."""
+
+    name: str
+    node_id: int
+    lower_rad: float
+    upper_rad: float
+    max_velocity_rad_s: float
+    group: str  # "head", "right_arm", "left_arm", "right_gripper", "left_gripper"
+
+    def clamp(self, position_rad: float) -> float:
+        """Clamp a position to the joint's limits (NaN is the caller's to reject)."""
+        return min(max(position_rad, self.lower_rad), self.upper_rad)
+
+
+JOINTS: tuple[Joint, ...] = (
+    Joint("head_pan", 1, -1.20, 1.20, 2.0, "head"),
+    Joint("head_tilt", 2, -0.50, 0.60, 2.0, "head"),
+    Joint("r_shoulder_pitch", 3, -0.80, 3.00, 2.5, "right_arm"),
+    Joint("r_shoulder_roll", 4, -0.30, 2.50, 2.5, "right_arm"),
+    Joint("r_upper_arm_yaw", 5, -1.50, 1.50, 3.0, "right_arm"),
+    Joint("r_elbow", 6, 0.00, 2.40, 3.0, "right_arm"),
+    Joint("r_gripper", 7, 0.00, 0.80, 2.0, "right_gripper"),
+    Joint("l_shoulder_pitch", 8, -0.80, 3.00, 2.5, "left_arm"),
+    Joint("l_shoulder_roll", 9, -0.30, 2.50, 2.5, "left_arm"),
+    Joint("l_upper_arm_yaw", 10, -1.50, 1.50, 3.0, "left_arm"),
+    Joint("l_elbow", 11, 0.00, 2.40, 3.0, "left_arm"),
+    Joint("l_gripper", 12, 0.00, 0.80, 2.0, "left_gripper"),
+)
+
+BY_NAME: dict[str, Joint] = {j.name: j for j in JOINTS}
+BY_NODE: dict[int, Joint] = {j.node_id: j for j in JOINTS}
+
+#: The 4 arm joints of each arm, in chain order (shoulder to elbow).
+ARM_JOINTS: dict[str, tuple[str, ...]] = {
+    "right": ("r_shoulder_pitch", "r_shoulder_roll", "r_upper_arm_yaw", "r_elbow"),
+    "left": ("l_shoulder_pitch", "l_shoulder_roll", "l_upper_arm_yaw", "l_elbow"),
+}
+
+#: End-effector link of each arm in the URDF (the palm centre).
+END_EFFECTOR_LINK: dict[str, str] = {"right": "r_hand", "left": "l_hand"}
+
+#: The pose the servos go to on start and that a fresh SOM node starts from.
+NEUTRAL_POSE_RAD: dict[str, float] = {j.name: 0.0 for j in JOINTS} | {
+    "r_elbow": 0.3,
+    "l_elbow": 0.3,
+}
+
+
+def arm_limits(arm: str) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper limits (rad) of an arm's 4 joints, as arrays of shape (4,)."""
+    names = ARM_JOINTS[arm]
+    lower = np.array([BY_NAME[n].lower_rad for n in names])
+    upper = np.array([BY_NAME[n].upper_rad for n in names])
+    return lower, upper
+
+
+def names(joints: Iterable[Joint] = JOINTS) -> list[str]:
+    """The names of the given joints, in table order."""
+    return [j.name for j in joints]
