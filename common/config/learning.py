@@ -1,4 +1,7 @@
-"""Config sections for the motion CPU's learning core: segmentation, FSNN, SOM, SSGA-2."""
+"""Config sections for the motion CPU's learning core: segmentation, FSNN, SOM, SSGA-2.
+
+Every default is explained in ``docs/learning.md``.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -7,38 +10,136 @@ from common.config import _fields as f
 
 
 @dataclass
-class FsnnConfig:
-    """The fuzzy spiking neural network, eq. (1)-(4)."""
+class SegmentationConfig:
+    """When a stream of hand observations is a gesture (``hubot/sensing/hand``)."""
 
+    #: Hand speed (px/s) above which the hand counts as moving.
+    move_speed_px_s: float = 40.0
+    #: Hand slower than ``move_speed_px_s`` (or out of view) this long ends a gesture (s).
+    rest_s: float = 0.4
+    #: A gesture shorter than this is dropped (s).
+    min_duration_s: float = 0.5
+    #: A gesture whose bounding box diagonal is smaller than this is dropped (px).
+    min_extent_px: float = 15.0
+    #: A gesture is cut (and emitted) when it grows longer than this (s).
+    max_duration_s: float = 10.0
+    #: Image size the pixel coordinates refer to.
+    image_width_px: int = 160
+    image_height_px: int = 120
+
+    def __post_init__(self) -> None:
+        s = "segmentation"
+        f.number(s, "move_speed_px_s", self.move_speed_px_s, lo=0.0, lo_open=True)
+        f.number(s, "rest_s", self.rest_s, lo=0.0, lo_open=True, hi=60.0)
+        f.number(s, "min_duration_s", self.min_duration_s, lo=0.0, hi=60.0)
+        f.number(s, "min_extent_px", self.min_extent_px, lo=0.0)
+        f.number(s, "max_duration_s", self.max_duration_s, lo=0.1, hi=600.0)
+        if self.max_duration_s <= self.min_duration_s:
+            f.fail(s, "max_duration_s", self.max_duration_s, f"must be > min_duration_s ({self.min_duration_s})")
+        f.number(s, "image_width_px", self.image_width_px, lo=8, hi=10000, integer=True)
+        f.number(s, "image_height_px", self.image_height_px, lo=8, hi=10000, integer=True)
+
+
+@dataclass
+class FsnnConfig:
+    """The fuzzy spiking neural network, eq. (1)-(4), and what it is fed."""
+
+    #: Neurons per side: grid x grid neurons tile the image (the paper: 5x5 = 25).
     grid: int = 5
+    #: Width of the Gaussian membership, eq. (3), in pixels (about one grid step at 160x120).
     sigma_px: float = 24.0
+    #: Firing threshold q_i of eq. (2), the same for every neuron.
     threshold: float = 0.7
+    #: Decay of the synaptic term, eq. (1).
+    gamma_syn: float = 0.5
+    #: Decay of the refractory term, eq. (1).
+    gamma_ref: float = 0.8
+    #: Refractory drop R after a spike, eq. (1).
+    refractory_r: float = 1.0
+    #: Discount rate gamma^wgt of the Hebbian rule, eq. (4).
+    gamma_wgt: float = 0.9
+    #: Learning rate xi^wgt of the Hebbian rule, eq. (4).
+    xi_wgt: float = 0.5
+    #: Each gesture is centred and scaled so its larger half-extent is this fraction of the image.
+    normalise_extent: float = 0.4
+    #: Decay per frame of the spike trace the transition encoding reads.
+    trace_decay: float = 0.8
 
     def __post_init__(self) -> None:
         s = "fsnn"
         f.number(s, "grid", self.grid, lo=2, hi=32, integer=True)
         f.number(s, "sigma_px", self.sigma_px, lo=0.0, lo_open=True)
-        f.number(s, "threshold", self.threshold, lo=0.0, lo_open=True)
+        f.number(s, "threshold", self.threshold, lo=0.0, lo_open=True, hi=1.0)
+        for key in ("gamma_syn", "gamma_ref", "gamma_wgt", "trace_decay"):
+            value = getattr(self, key)
+            f.number(s, key, value, lo=0.0, lo_open=True)
+            if value >= 1.0:
+                f.fail(s, key, value, "must be < 1.0 and > 0.0")
+        f.number(s, "refractory_r", self.refractory_r, lo=0.0, lo_open=True)
+        f.number(s, "xi_wgt", self.xi_wgt, lo=0.0, lo_open=True)
+        f.number(s, "normalise_extent", self.normalise_extent, lo=0.0, lo_open=True, hi=0.5)
 
 
 @dataclass
 class SomConfig:
-    """The self-organising map that clusters gestures."""
+    """The self-organising map that clusters gestures, and the knowledge base file."""
 
     nodes: int = 10
+    #: Training passes over the gestures when (re)training in a batch.
+    epochs: int = 60
+    #: Learning rate at the start of training; it decays linearly to ``learning_rate_end``.
+    learning_rate: float = 0.5
+    learning_rate_end: float = 0.02
+    #: Neighbourhood radius (in node index steps on the 1-D ring) at the start; shrinks to ``radius_end``.
+    radius: float = 3.0
+    radius_end: float = 0.3
+    #: Learning rate of one online update after a trial.
+    online_rate: float = 0.2
+    #: Quantisation error above which a gesture is new (encodings are unit vectors).
+    novelty_threshold: float = 0.5
+    #: Knowledge base file inside the motion data directory.
+    knowledge_file: str = "knowledge.db"
 
     def __post_init__(self) -> None:
-        f.number("som", "nodes", self.nodes, lo=1, hi=1000, integer=True)
+        s = "som"
+        f.number(s, "nodes", self.nodes, lo=1, hi=1000, integer=True)
+        f.number(s, "epochs", self.epochs, lo=1, hi=100000, integer=True)
+        for key in ("learning_rate", "learning_rate_end", "online_rate"):
+            f.number(s, key, getattr(self, key), lo=0.0, lo_open=True, hi=1.0)
+        f.number(s, "radius", self.radius, lo=0.0)
+        f.number(s, "radius_end", self.radius_end, lo=0.0)
+        f.number(s, "novelty_threshold", self.novelty_threshold, lo=0.0, lo_open=True, hi=2.0)
+        f.text(s, "knowledge_file", self.knowledge_file)
+        if "/" in self.knowledge_file or "\\" in self.knowledge_file:
+            f.fail(s, "knowledge_file", self.knowledge_file, "must be a bare file name (it lives in motion.data_dir)")
 
 
 @dataclass
 class Ssga2Config:
-    """SSGA-2, the arm-trajectory GA, eq. (5)-(7)."""
+    """SSGA-2, the arm-trajectory GA, eq. (5)-(7), and the hand-path -> target mapping."""
 
     population: int = 200
     evaluations: int = 5000
+    #: m, the number of intermediate configurations of a trajectory (Fig. 6).
     intermediate_points: int = 10
+    #: eta^T of eq. (7), weight of the joint-motion term f_d (rad^-2 m).
     eta: float = 0.05
+    #: beta^I of eq. (6): std of the Gaussian noise of the initial population (rad, every joint).
+    init_noise_rad: float = 0.3
+    #: Mutation step (rad) for the best and the worst fitness in the population (adaptive mutation).
+    mutation_min_rad: float = 0.005
+    mutation_max_rad: float = 0.3
+    #: Share of the evaluation budget spent by the population before hill-climbing takes over.
+    ga_share: float = 0.2
+    #: Offspring evaluated per numpy batch.
+    batch: int = 20
+    #: Target plane: x (m, forward of the base origin) of the vertical plane the hand path maps into.
+    target_plane_x_m: float = 0.22
+    #: Height (m) of the centre of the mapped path, and its lateral offset from the shoulder (m, outward).
+    target_center_z_m: float = 0.62
+    target_center_out_m: float = 0.08
+    #: Half-size (m) of the square region the image maps onto (the image's larger side).
+    target_half_size_m: float = 0.12
 
     def __post_init__(self) -> None:
         s = "ssga2"
@@ -46,3 +147,14 @@ class Ssga2Config:
         f.number(s, "evaluations", self.evaluations, lo=1, hi=10_000_000, integer=True)
         f.number(s, "intermediate_points", self.intermediate_points, lo=2, hi=1000, integer=True)
         f.number(s, "eta", self.eta, lo=0.0)
+        f.number(s, "init_noise_rad", self.init_noise_rad, lo=0.0, hi=3.2)
+        f.number(s, "mutation_min_rad", self.mutation_min_rad, lo=0.0, lo_open=True, hi=3.2)
+        f.number(s, "mutation_max_rad", self.mutation_max_rad, lo=0.0, lo_open=True, hi=3.2)
+        if self.mutation_max_rad < self.mutation_min_rad:
+            f.fail(s, "mutation_max_rad", self.mutation_max_rad, f"must be >= mutation_min_rad ({self.mutation_min_rad})")
+        f.number(s, "ga_share", self.ga_share, lo=0.0, hi=1.0)
+        f.number(s, "batch", self.batch, lo=1, hi=100000, integer=True)
+        f.number(s, "target_plane_x_m", self.target_plane_x_m, lo=0.0, lo_open=True, hi=0.38)
+        f.number(s, "target_center_z_m", self.target_center_z_m, lo=0.0, hi=2.0)
+        f.number(s, "target_center_out_m", self.target_center_out_m, lo=-0.3, hi=0.38)
+        f.number(s, "target_half_size_m", self.target_half_size_m, lo=0.0, lo_open=True, hi=0.3)

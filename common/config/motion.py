@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from common.config import _fields as f
 
 MODES = ("search", "interaction", "imitation", "auto")
-DIAGNOSTICS = ("none", "wave", "hold")
+DIAGNOSTICS = ("none", "wave")
 
 
 @dataclass

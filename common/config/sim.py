@@ -1,14 +1,14 @@
 """Config section for the PyBullet Hubot (``hubot-sim``)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from common.config import _fields as f
 
 
 @dataclass
 class SimConfig:
-    """Physics stepping, truth publishing and the head camera of the simulation."""
+    """Physics stepping, truth publishing, the head camera and the scene of the simulation."""
 
     physics_rate_hz: float = 240.0
     truth_rate_hz: float = 30.0
@@ -21,6 +21,33 @@ class SimConfig:
     camera_enabled: bool = True
     #: Seed of everything random in the scene (person, gestures).
     seed: int = 0
+    # --- the scene (sim/world.py) ---
+    #: Furniture and boxes around the room (colours that are not the glove's blue).
+    clutter: bool = True
+    #: A blue ball in the room, away from the person: a trap for a plain colour tracker.
+    distractor: bool = False
+    #: Image brightness factor applied after rendering (0.7 = -30 %, 1.3 = +30 %).
+    brightness: float = 1.0
+    # --- the simulated person ---
+    person_enabled: bool = True
+    #: Where the person stops: this far in front of the robot (m, along the robot's x).
+    person_distance_m: float = 1.3
+    #: The person enters from this far to the side (m; + is the robot's left) ...
+    person_start_side_m: float = -2.2
+    #: ... walking at this speed (m/s).
+    person_walk_speed_m_s: float = 0.8
+    #: Library gestures performed in turn (sim/gesture_library.py), then the CSV ones.
+    gestures: list[str] = field(default_factory=lambda: ["circle_cw", "circle_ccw", "wave", "up_down",
+                                                         "figure_eight", "triangle", "square"])
+    #: User gesture files (x,y[,t] CSV, see docs/sensing.md); the file name is the gesture name.
+    gesture_csv: list[str] = field(default_factory=list)
+    #: Repetitions of each gesture before the next (each one seeded-varied in speed, size, place).
+    gesture_repetitions: int = 2
+    gesture_duration_s: float = 2.5
+    #: Hand behind the back (out of view) between gestures (s).
+    pause_s: float = 1.0
+    #: Half-width of the hand plane that gesture coordinates +-1 map to (m).
+    hand_plane_half_m: float = 0.22
 
     def __post_init__(self) -> None:
         s = "sim"
@@ -32,3 +59,23 @@ class SimConfig:
         f.number(s, "camera_fov_deg", self.camera_fov_deg, lo=10.0, hi=120.0)
         f.bool_(s, "camera_enabled", self.camera_enabled)
         f.number(s, "seed", self.seed, lo=0, integer=True)
+        f.bool_(s, "clutter", self.clutter)
+        f.bool_(s, "distractor", self.distractor)
+        f.number(s, "brightness", self.brightness, lo=0.1, hi=3.0)
+        f.bool_(s, "person_enabled", self.person_enabled)
+        f.number(s, "person_distance_m", self.person_distance_m, lo=0.6, hi=4.0)
+        f.number(s, "person_start_side_m", self.person_start_side_m, lo=-6.0, hi=6.0)
+        f.number(s, "person_walk_speed_m_s", self.person_walk_speed_m_s, lo=0.05, hi=3.0)
+        from sim.gesture_library import GESTURE_NAMES  # lazy: the names live with the shapes
+        if not isinstance(self.gestures, list) or not all(isinstance(g, str) for g in self.gestures):
+            f.fail(s, "gestures", self.gestures, "must be a list of gesture names")
+        for g in self.gestures:
+            f.choice(s, "gestures", g, GESTURE_NAMES)
+        if not isinstance(self.gesture_csv, list) or not all(isinstance(g, str) and g for g in self.gesture_csv):
+            f.fail(s, "gesture_csv", self.gesture_csv, "must be a list of CSV file paths")
+        if not self.gestures and not self.gesture_csv:
+            f.fail(s, "gestures", self.gestures, "at least one gesture (or a gesture_csv file) is needed")
+        f.number(s, "gesture_repetitions", self.gesture_repetitions, lo=1, hi=100, integer=True)
+        f.number(s, "gesture_duration_s", self.gesture_duration_s, lo=0.3, hi=60.0)
+        f.number(s, "pause_s", self.pause_s, lo=0.0, hi=60.0)
+        f.number(s, "hand_plane_half_m", self.hand_plane_half_m, lo=0.05, hi=0.5)

@@ -1,0 +1,1 @@
+"""Command-line front ends: shared flags and the ``hubot`` tool."""

@@ -1,0 +1,100 @@
+"""Thin clients over the key space: mode, e-stop and status, for users without zenoh-cli."""
+from __future__ import annotations
+
+import json
+import time
+
+import zenoh
+
+from common.config import Config
+from common.errors import HubotError, MessageError
+from common.keys import PROCESSES, KeySpace
+from common.messages import MotionState, parse_estop, parse_mode
+from common.zenoh_session import alive_processes, get_one, open_session
+
+
+class NotRunning(HubotError):
+    """The process a command needs does not answer."""
+
+
+def _motion_state(session: zenoh.Session, keys: KeySpace, timeout_s: float = 2.0) -> MotionState:
+    payload = get_one(session, keys.motion_state, timeout_s)
+    if payload is None:
+        raise NotRunning(f"no answer on {keys.motion_state}: is hubot-motion running and reachable?")
+    return MotionState.decode(payload)
+
+
+def _wait_for_motion(session: zenoh.Session, keys: KeySpace, deadline_s: float = 3.0) -> None:
+    end = time.monotonic() + deadline_s
+    while time.monotonic() < end:
+        if "motion" in alive_processes(session, keys.alive("motion"), timeout_s=0.5):
+            return
+    raise NotRunning("hubot-motion is not reachable at the entry endpoint (no liveliness token)")
+
+
+def set_mode(cfg: Config, word: str, deadline_s: float = 3.0) -> MotionState:
+    """Put the mode word, then confirm it through the state queryable (a dropped put exits 0 silently)."""
+    mode = parse_mode(word)
+    keys = KeySpace(cfg.zenoh.prefix)
+    session = open_session(cfg.zenoh)
+    try:
+        _wait_for_motion(session, keys)
+        session.put(keys.motion_mode, mode, congestion_control=zenoh.CongestionControl.BLOCK)
+        end = time.monotonic() + deadline_s
+        while True:
+            state = _motion_state(session, keys)
+            if state.mode == mode or time.monotonic() > end:
+                break
+            time.sleep(0.05)
+        if state.mode != mode:
+            raise HubotError(f"mode put was sent but the state still says {state.mode!r}")
+        return state
+    finally:
+        session.close()
+
+
+def estop(cfg: Config, word: str, deadline_s: float = 3.0) -> MotionState:
+    """Engage or release the latched e-stop and confirm it in the state."""
+    action = parse_estop(word)
+    keys = KeySpace(cfg.zenoh.prefix)
+    session = open_session(cfg.zenoh)
+    try:
+        _wait_for_motion(session, keys)
+        session.put(keys.motion_estop, action, congestion_control=zenoh.CongestionControl.BLOCK)
+        end = time.monotonic() + deadline_s
+        while True:
+            state = _motion_state(session, keys)
+            if state.estop == (action == "engage") or time.monotonic() > end:
+                return state
+            time.sleep(0.05)
+    finally:
+        session.close()
+
+
+def get_state(cfg: Config) -> MotionState:
+    keys = KeySpace(cfg.zenoh.prefix)
+    session = open_session(cfg.zenoh)
+    try:
+        _wait_for_motion(session, keys)
+        return _motion_state(session, keys)
+    finally:
+        session.close()
+
+
+def status(cfg: Config) -> dict:
+    """Liveliness of every process and each one's state (None where it does not answer)."""
+    keys = KeySpace(cfg.zenoh.prefix)
+    session = open_session(cfg.zenoh)
+    try:
+        time.sleep(0.3)  # let the liveliness tokens of peers met through gossip arrive
+        alive = alive_processes(session, keys.alive_all, timeout_s=1.0)
+        out: dict = {"alive": {p: p in alive for p in PROCESSES if p != "canbus"}}
+        for name, key in (("motion", keys.motion_state), ("sim", keys.sim_state), ("sensing", keys.sensing_state)):
+            payload = get_one(session, key, timeout_s=1.5) if name in alive else None
+            try:
+                out[name] = None if payload is None else json.loads(payload)
+            except ValueError as err:
+                raise MessageError(f"{key}: answer is not JSON ({err})") from None
+        return out
+    finally:
+        session.close()

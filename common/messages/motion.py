@@ -1,0 +1,68 @@
+"""Messages of the motion process: the mode word, the e-stop word, state and events."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from common.errors import MessageError
+from common.messages._json import JsonMessage
+
+MODES = ("search", "interaction", "imitation", "auto")
+ESTOP_WORDS = ("engage", "release")
+
+
+def _word(payload: bytes | str, allowed: tuple[str, ...], what: str) -> str:
+    """Decode a bare-word payload (surrounding white space and quotes allowed)."""
+    if isinstance(payload, (bytes, bytearray, memoryview)):
+        if len(payload) > 64:
+            raise MessageError(f"{what}: payload of {len(payload)} bytes is not a single word")
+        try:
+            payload = bytes(payload).decode("utf-8")
+        except UnicodeDecodeError:
+            raise MessageError(f"{what}: payload is not UTF-8 text") from None
+    word = payload.strip().strip('"').strip().lower()
+    if word not in allowed:
+        raise MessageError(f"{what}: {payload!r} is not one of {', '.join(allowed)}")
+    return word
+
+
+def parse_mode(payload: bytes | str) -> str:
+    """The mode word put on hubot/motion/mode."""
+    return _word(payload, MODES, "mode")
+
+
+def parse_estop(payload: bytes | str) -> str:
+    """The word put on hubot/motion/estop."""
+    return _word(payload, ESTOP_WORDS, "estop")
+
+
+@dataclass
+class Event(JsonMessage):
+    """Something the motion process wants an operator to see."""
+
+    type: str
+    detail: dict[str, Any] = field(default_factory=dict)
+    stamp: float = field(default_factory=time.time)
+
+
+@dataclass
+class MotionState(JsonMessage):
+    """Answer of the hubot/motion/state queryable."""
+
+    mode: str
+    behaviour: str
+    estop: bool
+    diagnostic: str = "none"
+    #: Per joint: node, position_rad, velocity_rad_s, holding, alive, estop.
+    joints: dict[str, dict[str, Any]] = field(default_factory=dict)
+    servos_alive: int = 0
+    servos_total: int = 0
+    peers: list[str] = field(default_factory=list)
+    rejected_messages: int = 0
+    rejected_frames: int = 0
+    stamp: float = 0.0
+
+    def validate(self) -> None:
+        if self.mode not in MODES:
+            raise MessageError(f"MotionState.mode: {self.mode!r} is not a mode")

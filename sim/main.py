@@ -1,0 +1,203 @@
+"""``hubot-sim``: the PyBullet Hubot stepped in real time, its servos on the CAN bus, truth on Zenoh."""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import sys
+import threading
+import time
+
+import can
+import pybullet as p
+
+from common.cli.flags import add_common_flags, config_from, die
+from common.config import Config
+from common.can.bus import open_bus
+from common.errors import HubotError
+from common.keys import KeySpace
+from common.lifecycle import ShutdownSignal, setup_logging
+from common.messages import CameraFrame, SimState, SimTruth
+from common.zenoh_session import open_session
+from sim.robot import SimRobot
+from sim.servo_bank import ServoBank
+
+log = logging.getLogger("hubot.sim")
+
+
+class Every:
+    """A fixed-rate schedule on the monotonic clock: ``due(now)`` is true once per period."""
+
+    def __init__(self, rate_hz: float, now_s: float) -> None:
+        self.period_s = 1.0 / rate_hz
+        self.next_s = now_s
+
+    def due(self, now_s: float) -> bool:
+        if now_s < self.next_s:
+            return False
+        self.next_s += self.period_s
+        if self.next_s < now_s:  # fell behind by more than a period: do not burst to catch up
+            self.next_s = now_s + self.period_s
+        return True
+
+
+class CanReceiver:
+    """Reads the bus on its own thread and hands every frame to the servo bank."""
+
+    def __init__(self, bus: can.BusABC, bank: ServoBank) -> None:
+        self.bus, self.bank = bus, bank
+        self.running = True
+        self.errors = 0
+        self.thread = threading.Thread(target=self._run, name="can-rx", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while self.running:
+            try:
+                msg = self.bus.recv(timeout=0.1)
+            except (can.CanError, OSError) as err:
+                self.errors += 1
+                log.error("CAN receive failed: %s", err)
+                time.sleep(0.1)
+                continue
+            if msg is not None:
+                self.bank.handle(msg, time.monotonic())
+
+    def stop(self) -> None:
+        self.running = False
+        self.thread.join(timeout=2.0)
+
+
+class Sim:
+    """The simulation loop: physics, servo bank, truth, camera."""
+
+    def __init__(self, cfg: Config, stop: threading.Event, stack: contextlib.ExitStack) -> None:
+        self.cfg, self.stop = cfg, stop
+        self.keys = KeySpace(cfg.zenoh.prefix)
+        self.client = p.connect(p.DIRECT)
+        stack.callback(p.disconnect, self.client)
+        p.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        p.setTimeStep(1.0 / cfg.sim.physics_rate_hz, physicsClientId=self.client)
+        self.robot = SimRobot(self.client)
+        self.world = None
+        if cfg.sim.camera_enabled:
+            from sim.world import World  # the room, the person and the head camera
+            self.world = World(self.client, self.robot, cfg.sim)
+        self.bank = ServoBank(cfg.can.watchdog_timeout_ms / 1000.0)
+        self.bus = open_bus(cfg.can)
+        stack.callback(self.bus.shutdown)
+        self.session = open_session(cfg.zenoh)
+        stack.callback(self.session.close)
+        self.token = self.session.liveliness().declare_token(self.keys.alive("sim"))
+        self.truth_pub = self.session.declare_publisher(self.keys.sim_truth)
+        self.camera_pub = self.session.declare_publisher(self.keys.sim_camera)
+        self.queryable = self.session.declare_queryable(self.keys.sim_state, self._on_state_query)
+        self.rx = CanReceiver(self.bus, self.bank)
+        stack.callback(self.rx.stop)
+        self.sim_time_s = 0.0
+        self.camera_frames = 0
+        self.send_errors = 0
+        self.rtf = 1.0
+        self.last_truth: dict = {}
+
+    def _send(self, frames: list[can.Message]) -> None:
+        for msg in frames:
+            try:
+                self.bus.send(msg)
+            except (can.CanError, OSError) as err:
+                self.send_errors += 1
+                if self.send_errors in (1, 10, 100) or self.send_errors % 1000 == 0:
+                    log.error("CAN send failed (%d so far): %s", self.send_errors, err)
+
+    def _on_state_query(self, query) -> None:
+        c = self.bank.counters
+        state = SimState(sim_time_s=round(self.sim_time_s, 4), real_time_factor=round(self.rtf, 3),
+                         estop=self.bank.estop, servos=self.bank.summary(), rejected_frames=c.rejected,
+                         frames_received=c.frames, camera_frames=self.camera_frames,
+                         scene=self.world.describe() if self.world else {}, stamp=time.time())
+        query.reply(self.keys.sim_state, state.encode())
+
+    def run(self) -> None:
+        dt = 1.0 / self.cfg.sim.physics_rate_hz
+        t0 = time.monotonic()
+        state_every = Every(self.cfg.can.state_rate_hz, t0)
+        hb_every = Every(self.cfg.can.heartbeat_rate_hz, t0)
+        truth_every = Every(self.cfg.sim.truth_rate_hz, t0)
+        camera_every = Every(self.cfg.sim.camera_rate_hz, t0)
+        next_step = t0
+        log.info("simulation running at %.0f Hz", self.cfg.sim.physics_rate_hz)
+        while not self.stop.is_set():
+            now = time.monotonic()
+            pos, vel = self.robot.read()
+            self.bank.tick(now, pos)
+            target, vmax = self.bank.setpoints()
+            self.robot.command(target, vmax)
+            if self.world is not None:
+                self.world.step(self.sim_time_s)
+            p.stepSimulation(physicsClientId=self.client)
+            self.sim_time_s += dt
+            changed = self.bank.take_changed()
+            if changed:
+                self._send(self.bank.state_frames(pos, vel, only=changed))
+            if state_every.due(now):
+                self._send(self.bank.state_frames(pos, vel))
+            if hb_every.due(now):
+                self._send(self.bank.heartbeat_frames())
+            if camera_every.due(now) and self.world is not None:
+                self._publish_camera()
+            if truth_every.due(now):
+                self._publish_truth(pos)
+            next_step += dt
+            delay = next_step - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -0.25:  # far behind (a loaded machine): drop the debt rather than race
+                next_step = time.monotonic()
+            elapsed = time.monotonic() - t0
+            self.rtf = self.sim_time_s / elapsed if elapsed > 0 else 1.0
+
+    def _publish_camera(self) -> None:
+        image, scene_truth = self.world.render()
+        self.camera_frames += 1
+        frame_no = self.camera_frames - 1
+        self.last_truth = dict(scene_truth, frame=frame_no)
+        self.camera_pub.put(CameraFrame(frame=frame_no, stamp=time.time(), image=image).encode())
+        # Truth for exactly this frame, so sensing can be checked frame by frame.
+        self._publish_truth(None)
+
+    def _publish_truth(self, pos) -> None:
+        if pos is None:
+            pos, _ = self.robot.read()
+        from common.joints import JOINTS
+        truth = SimTruth(stamp=time.time(), sim_time_s=round(self.sim_time_s, 4),
+                         end_effectors=self.robot.end_effectors(),
+                         joints={j.name: round(float(x), 5) for j, x in zip(JOINTS, pos)},
+                         frame=self.last_truth.get("frame", -1), glove=self.last_truth.get("glove"),
+                         person_bbox=self.last_truth.get("person_bbox"), gesture=self.last_truth.get("gesture"))
+        self.truth_pub.put(truth.encode())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hubot-sim", description=__doc__)
+    add_common_flags(parser)
+    parser.add_argument("--no-camera", action="store_true", help="do not render or publish camera frames")
+    args = parser.parse_args(argv)
+    setup_logging(args.log_level)
+    try:
+        cfg = config_from(args, ["sim.camera_enabled=false"] if args.no_camera else [])
+    except HubotError as err:
+        die(err)
+    stop = ShutdownSignal()
+    with contextlib.ExitStack() as stack:
+        try:
+            sim = Sim(cfg, stop.event, stack)
+        except HubotError as err:
+            die(err)
+        print("hubot-sim: up", flush=True)
+        sim.run()
+    log.info("stopped")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
