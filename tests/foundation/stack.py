@@ -1,0 +1,112 @@
+"""A whole test stack of real processes on its own loopback ports: CAN bridge, motion, sim."""
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import can
+
+from common.can import protocol as proto
+from common.config import load_config
+from common.errors import CanFrameError
+from common.keys import KeySpace
+from common.zenoh_session import get_one, open_session
+from helpers import Proc, free_port, stack_flags, wait_for
+
+
+class BusMonitor:
+    """A CAN client on the bridge recording every frame with its arrival time."""
+
+    def __init__(self, url: str) -> None:
+        self.bus = can.Bus(interface="remote", channel=url)
+        self.frames: list[tuple[float, can.Message]] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+        self._t.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            m = self.bus.recv(0.05)
+            if m is not None:
+                with self._lock:
+                    self.frames.append((time.monotonic(), m))
+
+    def snapshot(self) -> list[tuple[float, can.Message]]:
+        with self._lock:
+            return list(self.frames)
+
+    def decoded(self, since_s: float = 0.0):
+        """(time, frame) for every frame since ``since_s``; a frame that does not decode raises."""
+        return [(t, proto.decode(m)) for t, m in self.snapshot() if t >= since_s]
+
+    def close(self):
+        self._stop.set()
+        self._t.join(2)
+        self.bus.shutdown()
+
+
+class Stack:
+    """canbus + motion + sim as real subprocesses, plus a Zenoh session and a bus monitor for the test."""
+
+    def __init__(self, tmp: Path, motion_args: list[str] | None = None, extra: list[str] | None = None) -> None:
+        self.zenoh_port, self.bridge_port = free_port(), free_port()
+        self.flags = stack_flags(self.zenoh_port, self.bridge_port, tmp) + list(extra or [])
+        self.cfg = load_config(overrides=[f'zenoh.entry="tcp/127.0.0.1:{self.zenoh_port}"',
+                                          f"can.bridge_port={self.bridge_port}",
+                                          f'can.channel="ws://127.0.0.1:{self.bridge_port}/"'], environ={})
+        self.keys = KeySpace(self.cfg.zenoh.prefix)
+        self.procs: dict[str, Proc] = {}
+        self.session = None
+        self.monitor = None
+        try:
+            self.procs["canbus"] = Proc("canbus", ["-m", "common.can.bridge", *self.flags])
+            self.procs["canbus"].wait_line("serving", 30)
+            self.procs["motion"] = Proc("motion", ["-m", "motion_cpu.main", *self.flags, *(motion_args or [])])
+            self.procs["motion"].wait_line("hubot-motion: up", 30)
+            self.procs["sim"] = Proc("sim", ["-m", "sim.main", *self.flags, "--no-camera"])
+            self.procs["sim"].wait_line("hubot-sim: up", 60)
+            self.session = open_session(self.cfg.zenoh)
+            self.monitor = BusMonitor(f"ws://127.0.0.1:{self.bridge_port}/")
+            wait_for(lambda: self.state("sim") is not None, 30, "the sim state queryable")
+        except BaseException:
+            self.close()
+            raise
+
+    def state(self, process: str) -> dict | None:
+        key = {"motion": self.keys.motion_state, "sim": self.keys.sim_state}[process]
+        payload = get_one(self.session, key, timeout_s=2.0)
+        return None if payload is None else json.loads(payload)
+
+    def close(self) -> dict[str, int]:
+        codes = {}
+        if self.monitor is not None:
+            self.monitor.close()
+        if self.session is not None:
+            self.session.close()
+        for name in ("sim", "motion", "canbus"):
+            p = self.procs.get(name)
+            if p is not None:
+                if p.proc.poll() is None:
+                    codes[name] = p.interrupt()
+                else:
+                    codes[name] = p.proc.returncode
+        return codes
+
+
+def invalid_frames(n: int, seed: int) -> list[can.Message]:
+    """``n`` random frames that the DBC rejects (wrong length, unknown ID, extended, bad state)."""
+    import random
+    rng = random.Random(seed)
+    out = []
+    while len(out) < n:
+        fid = rng.choice([rng.randrange(0x800), 0x200 + rng.randrange(1, 13), 0x001, 0x180 + rng.randrange(1, 13)])
+        m = can.Message(arbitration_id=fid, data=bytes(rng.randrange(256) for _ in range(rng.randrange(9))),
+                        is_extended_id=rng.random() < 0.1)
+        try:
+            proto.decode(m)
+        except CanFrameError:
+            out.append(m)
+    return out

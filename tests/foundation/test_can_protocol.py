@@ -1,0 +1,84 @@
+"""The DBC codec: round trips, saturation, and rejection of anything malformed."""
+from __future__ import annotations
+
+import math
+import random
+
+import can
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from common.can import protocol as proto
+from common.errors import CanFrameError
+from common.joints import JOINTS
+
+NODES = [j.node_id for j in JOINTS]
+
+
+@settings(max_examples=300, deadline=None)
+@given(node=st.sampled_from(NODES), pos=st.floats(-3.2, 3.2), vel=st.floats(0, 60), counter=st.integers(0, 1000))
+def test_command_round_trip(node, pos, vel, counter):
+    frame = proto.decode(proto.encode_command(node, pos, vel, counter))
+    assert isinstance(frame, proto.JointCommandFrame)
+    assert frame.node_id == node
+    assert frame.position_rad == pytest.approx(pos, abs=1e-4)
+    assert frame.max_velocity_rad_s == pytest.approx(vel, abs=1e-3)
+    assert frame.counter == counter & 0xFF
+
+
+@settings(max_examples=300, deadline=None)
+@given(node=st.sampled_from(NODES), pos=st.floats(-3.2, 3.2), vel=st.floats(-30, 30),
+       hold=st.booleans(), estop=st.booleans(), clamped=st.booleans())
+def test_state_round_trip(node, pos, vel, hold, estop, clamped):
+    frame = proto.decode(proto.encode_state(node, pos, vel, watchdog_hold=hold, estop_latched=estop, clamped=clamped, counter=3))
+    assert isinstance(frame, proto.JointStateFrame)
+    assert (frame.node_id, frame.watchdog_hold, frame.estop_latched, frame.clamped) == (node, hold, estop, clamped)
+    assert frame.position_rad == pytest.approx(pos, abs=1e-4)
+    assert frame.velocity_rad_s == pytest.approx(vel, abs=1e-3)
+
+
+def test_estop_and_heartbeat_round_trip():
+    assert proto.decode(proto.encode_estop(True, 9)) == proto.EStopFrame(engage=True, counter=9)
+    assert proto.decode(proto.encode_estop(False, 10)) == proto.EStopFrame(engage=False, counter=10)
+    hb = proto.decode(proto.encode_heartbeat(5, proto.HB_WATCHDOG_HOLD, 300))
+    assert hb == proto.HeartbeatFrame(5, proto.HB_WATCHDOG_HOLD, 300 & 0xFF)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_commands_are_refused_before_the_bus(bad):
+    with pytest.raises(CanFrameError, match="finite"):
+        proto.encode_command(3, bad, 1.0, 0)
+
+
+def test_out_of_range_positions_saturate_to_the_signal_range():
+    assert proto.decode(proto.encode_command(3, 99.0, 1.0, 0)).position_rad == pytest.approx(3.2767)
+
+
+@pytest.mark.parametrize("msg, reason", [
+    (can.Message(arbitration_id=0x203, data=b"\x00\x01", is_extended_id=False), "expected 5"),
+    (can.Message(arbitration_id=0x203, data=bytes(8), is_extended_id=False), "expected 5"),
+    (can.Message(arbitration_id=0x123, data=bytes(8), is_extended_id=False), "unknown frame ID"),
+    (can.Message(arbitration_id=0x203, data=bytes(5), is_extended_id=True), "extended ID"),
+    (can.Message(arbitration_id=0x203, is_remote_frame=True, dlc=5, is_extended_id=False), "remote frame"),
+    (can.Message(arbitration_id=0x203, is_error_frame=True, is_extended_id=False), "error frame"),
+    (can.Message(arbitration_id=0x703, data=bytes([9, 0]), is_extended_id=False), "not a known state"),
+])
+def test_malformed_frames_say_what_is_wrong(msg, reason):
+    with pytest.raises(CanFrameError, match=reason):
+        proto.decode(msg)
+
+
+def test_thousands_of_random_frames_only_ever_raise_canframeerror():
+    rng = random.Random(1234)
+    decoded = rejected = 0
+    for _ in range(5000):
+        ids = [rng.randrange(0, 0x800), rng.choice(NODES) + rng.choice([0x180, 0x200, 0x700]), proto.ESTOP_ID]
+        msg = can.Message(arbitration_id=rng.choice(ids), data=bytes(rng.randrange(256) for _ in range(rng.randrange(9))),
+                          is_extended_id=False)
+        try:
+            proto.decode(msg)
+            decoded += 1
+        except CanFrameError:
+            rejected += 1
+    assert decoded > 100 and rejected > 100  # both paths were exercised

@@ -1,0 +1,85 @@
+"""The layered config: defaults -> file -> environment -> command line, and one clear line per bad value."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from common.config import load_config, to_toml
+from common.errors import ConfigError
+
+
+def test_layers_apply_in_order(tmp_path):
+    f = tmp_path / "hubot.toml"
+    f.write_text('[can]\ninterface = "virtual"\nbitrate = 500000\n[sim]\ncamera_rate_hz = 15\n')
+    cfg = load_config(f, environ={"HUBOT_CAN__BITRATE": "250000", "HUBOT_SIM__CAMERA_WIDTH": "320"},
+                      overrides=["can.bitrate=125000"])
+    assert cfg.can.interface == "virtual"          # from the file
+    assert cfg.sim.camera_width == 320             # from the environment
+    assert cfg.can.bitrate == 125000               # the command line wins over both
+    assert cfg.sim.camera_rate_hz == 15.0 and isinstance(cfg.sim.camera_rate_hz, float)
+
+
+def test_environment_names_the_file(tmp_path):
+    f = tmp_path / "x.toml"
+    f.write_text('[zenoh]\nprefix = "lab/hubot2"\n')
+    assert load_config(environ={"HUBOT_CONFIG": str(f)}).zenoh.prefix == "lab/hubot2"
+
+
+@pytest.mark.parametrize("override, words", [
+    ("can.interface=carrier_pigeon", ["[can]", "interface", "carrier_pigeon", "socketcan"]),
+    ("sim.camera_width=-1", ["[sim]", "camera_width", "-1", ">="]),
+    ("ssga1.population=ten", ["[ssga1]", "population", "ten", "integer"]),
+    ("zenoh.entry=tcp/0.0.0.0:7447", ["[zenoh]", "entry", "wildcard"]),
+    ("can.bridge_host=0.0.0.0", ["[can]", "bridge_host", "authentication"]),
+    ("motion.mode=dance", ["[motion]", "mode", "dance", "imitation"]),
+    ("nosuch.key=1", ["unknown section", "nosuch"]),
+    ("can.nosuch=1", ["unknown key", "nosuch", "bitrate"]),
+    ("can.interface", ["section.key=value"]),
+])
+def test_bad_values_give_one_clear_line(override, words):
+    with pytest.raises(ConfigError) as info:
+        load_config(overrides=[override], environ={})
+    msg = str(info.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+def test_bad_files_are_named(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "missing.toml", environ={})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[can\ninterface=")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(bad, environ={})
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text("can = 3\n")
+    with pytest.raises(ConfigError, match="must be a table"):
+        load_config(wrong, environ={})
+
+
+def test_rendered_config_reads_back_identically(tmp_path):
+    cfg = load_config(overrides=["can.interface=virtual", "sim.seed=7"], environ={})
+    f = tmp_path / "round.toml"
+    f.write_text(to_toml(cfg))
+    assert load_config(f, environ={}) == cfg
+
+
+def test_shipped_example_is_the_defaults():
+    """config/hubot.toml documents every tunable; it must say exactly what the code defaults to."""
+    from helpers import REPO
+    assert load_config(REPO / "config" / "hubot.toml", environ={}) == load_config(environ={})
+    documented = (REPO / "config" / "hubot.toml").read_text()
+    for line in to_toml(load_config(environ={})).splitlines():
+        if " = " in line:
+            assert line.split(" = ")[0] + " = " in documented, f"config/hubot.toml does not document {line!r}"
+
+
+def test_cli_rejects_a_bad_flag_with_one_line():
+    out = subprocess.run([sys.executable, "-m", "common.cli.hubot", "config", "check", "--set", "can.bitrate=0"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "error: config [can] bitrate = 0" in out.stderr
+    assert "Traceback" not in out.stderr
