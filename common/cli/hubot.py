@@ -90,7 +90,7 @@ def cmd_status(args: argparse.Namespace) -> int:
 def cmd_config(args: argparse.Namespace) -> int:
     cfg = config_from(args)
     if args.action == "show":
-        print(to_toml(cfg), end="")
+        print(to_toml(cfg, comments=args.comments), end="")
     else:
         print("config ok")
     return 0
@@ -122,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     cf = sub.add_parser("config", help="show the effective config, or check a config file")
     add_common_flags(cf)
     cf.add_argument("action", choices=["show", "check"])
+    cf.add_argument("--comments", action="store_true", help="with show: each key's documentation as comments")
     cf.set_defaults(func=cmd_config)
     return parser
 

@@ -6,7 +6,9 @@ the value and what is allowed. ``docs/config.md`` is the reference.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import os
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -122,8 +124,24 @@ def load_config(path: str | os.PathLike | None = None, *, overrides: list[str] |
     return Config(**sections)
 
 
-def to_toml(config: Config) -> str:
-    """Render a config as TOML (the format ``load_config`` reads)."""
+def field_comments(cls: type) -> dict[str, list[str]]:
+    """The ``#:`` comment lines written above each field in a section's source."""
+    out: dict[str, list[str]] = {}
+    pending: list[str] = []
+    for line in inspect.getsource(cls).splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#:"):
+            pending.append(stripped[2:].strip())
+            continue
+        m = re.match(r"(\w+)\s*:", stripped)
+        if m and pending:
+            out[m.group(1)] = pending
+        pending = []
+    return out
+
+
+def to_toml(config: Config, *, comments: bool = False) -> str:
+    """Render a config as TOML (the format ``load_config`` reads), optionally with each key's comment."""
     def lit(v: Any) -> str:
         if isinstance(v, bool):
             return "true" if v else "false"
@@ -135,9 +153,13 @@ def to_toml(config: Config) -> str:
             return "[" + ", ".join(lit(x) for x in v) + "]"
         raise TypeError(f"cannot render {v!r} as TOML")
     out = []
-    for section in SECTIONS:
+    for section, cls in SECTIONS.items():
+        if comments and cls.__doc__:
+            out.append(f"# {cls.__doc__.strip().splitlines()[0]}")
         out.append(f"[{section}]")
+        notes = field_comments(cls) if comments else {}
         for fld in dataclasses.fields(getattr(config, section)):
+            out.extend(f"# {line}" for line in notes.get(fld.name, []))
             out.append(f"{fld.name} = {lit(getattr(getattr(config, section), fld.name))}")
         out.append("")
     return "\n".join(out)

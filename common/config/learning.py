@@ -14,11 +14,14 @@ class SegmentationConfig:
     """When a stream of hand observations is a gesture (``hubot/sensing/hand``)."""
 
     #: Hand speed (px/s) above which the hand counts as moving.
-    move_speed_px_s: float = 40.0
+    move_speed_px_s: float = 30.0
+    #: The speed is the displacement over this window (s), which averages out pixel noise.
+    speed_window_s: float = 0.2
     #: Hand slower than ``move_speed_px_s`` (or out of view) this long ends a gesture (s).
     rest_s: float = 0.4
-    #: A gesture shorter than this is dropped (s).
-    min_duration_s: float = 0.5
+    #: A gesture shorter than this is dropped (s); the measured duration includes up to one
+    #: speed window at each end.
+    min_duration_s: float = 0.8
     #: A gesture whose bounding box diagonal is smaller than this is dropped (px).
     min_extent_px: float = 15.0
     #: A gesture is cut (and emitted) when it grows longer than this (s).
@@ -30,6 +33,7 @@ class SegmentationConfig:
     def __post_init__(self) -> None:
         s = "segmentation"
         f.number(s, "move_speed_px_s", self.move_speed_px_s, lo=0.0, lo_open=True)
+        f.number(s, "speed_window_s", self.speed_window_s, lo=0.0, lo_open=True, hi=5.0)
         f.number(s, "rest_s", self.rest_s, lo=0.0, lo_open=True, hi=60.0)
         f.number(s, "min_duration_s", self.min_duration_s, lo=0.0, hi=60.0)
         f.number(s, "min_extent_px", self.min_extent_px, lo=0.0)
@@ -51,11 +55,11 @@ class FsnnConfig:
     #: Firing threshold q_i of eq. (2), the same for every neuron.
     threshold: float = 0.7
     #: Decay of the synaptic term, eq. (1).
-    gamma_syn: float = 0.5
+    gamma_syn: float = 0.3
     #: Decay of the refractory term, eq. (1).
-    gamma_ref: float = 0.8
+    gamma_ref: float = 0.5
     #: Refractory drop R after a spike, eq. (1).
-    refractory_r: float = 1.0
+    refractory_r: float = 0.5
     #: Discount rate gamma^wgt of the Hebbian rule, eq. (4).
     gamma_wgt: float = 0.9
     #: Learning rate xi^wgt of the Hebbian rule, eq. (4).
@@ -64,6 +68,8 @@ class FsnnConfig:
     normalise_extent: float = 0.4
     #: Decay per frame of the spike trace the transition encoding reads.
     trace_decay: float = 0.8
+    #: Weight of the transition-direction part of the encoding against the spike counts.
+    flow_weight: float = 0.5
 
     def __post_init__(self) -> None:
         s = "fsnn"
@@ -77,6 +83,7 @@ class FsnnConfig:
                 f.fail(s, key, value, "must be < 1.0 and > 0.0")
         f.number(s, "refractory_r", self.refractory_r, lo=0.0, lo_open=True)
         f.number(s, "xi_wgt", self.xi_wgt, lo=0.0, lo_open=True)
+        f.number(s, "flow_weight", self.flow_weight, lo=0.0)
         f.number(s, "normalise_extent", self.normalise_extent, lo=0.0, lo_open=True, hi=0.5)
 
 
@@ -96,7 +103,7 @@ class SomConfig:
     #: Learning rate of one online update after a trial.
     online_rate: float = 0.2
     #: Quantisation error above which a gesture is new (encodings are unit vectors).
-    novelty_threshold: float = 0.5
+    novelty_threshold: float = 0.45
     #: Knowledge base file inside the motion data directory.
     knowledge_file: str = "knowledge.db"
 

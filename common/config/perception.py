@@ -44,6 +44,8 @@ class SensingConfig:
     # --- hand search ---
     #: Search for the glove only when a person is detected (false: in the whole image).
     hand_requires_person: bool = True
+    #: Keep only glove-coloured pixels that differ from the long-term memory (static blue scenery drops out).
+    glove_needs_motion: bool = True
     #: The search region is the person's box grown by this fraction of its size on every side.
     person_margin: float = 0.15
     #: Glove template radius range, as fractions of the image width (1.5 .. 20 px at 160 px).
@@ -51,8 +53,8 @@ class SensingConfig:
     glove_radius_max: float = 0.125
     #: Best template score (inside fill minus ring fill) needed to report found=true.
     found_score: float = 0.45
-    #: Fewest glove-coloured pixels inside the best window, scaled to a 160x120 image.
-    found_min_pixels: int = 6
+    #: Fewest glove pixels in the best window, for a 160x120 image (scaled with the area); a whole glove at 1 m is ~200.
+    found_min_pixels: int = 20
 
     def __post_init__(self) -> None:
         s = "sensing"
@@ -81,6 +83,7 @@ class SensingConfig:
         f.number(s, "min_person_fraction", self.min_person_fraction, lo=0.0, hi=1.0, lo_open=True)
         f.number(s, "relearn_fraction", self.relearn_fraction, lo=0.0, hi=1.0, lo_open=True)
         f.bool_(s, "hand_requires_person", self.hand_requires_person)
+        f.bool_(s, "glove_needs_motion", self.glove_needs_motion)
         f.number(s, "person_margin", self.person_margin, lo=0.0, hi=2.0)
         f.number(s, "glove_radius_min", self.glove_radius_min, lo=0.0, hi=0.5, lo_open=True)
         f.number(s, "glove_radius_max", self.glove_radius_max, lo=self.glove_radius_min, hi=0.5)

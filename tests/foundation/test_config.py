@@ -67,14 +67,13 @@ def test_rendered_config_reads_back_identically(tmp_path):
     assert load_config(f, environ={}) == cfg
 
 
-def test_shipped_example_is_the_defaults():
+def test_shipped_reference_is_the_defaults():
     """config/hubot.toml documents every tunable; it must say exactly what the code defaults to."""
     from helpers import REPO
-    assert load_config(REPO / "config" / "hubot.toml", environ={}) == load_config(environ={})
-    documented = (REPO / "config" / "hubot.toml").read_text()
-    for line in to_toml(load_config(environ={})).splitlines():
-        if " = " in line:
-            assert line.split(" = ")[0] + " = " in documented, f"config/hubot.toml does not document {line!r}"
+    shipped = (REPO / "config" / "hubot.toml").read_text()
+    header, _, body = shipped.partition("\n\n")
+    assert body == to_toml(load_config(environ={}), comments=True), (
+        "config/hubot.toml is stale: regenerate it with `hubot config show --comments` (keep the header)")
 
 
 def test_cli_rejects_a_bad_flag_with_one_line():
