@@ -15,6 +15,7 @@ from common.cli.flags import add_common_flags, config_from, die
 from common.config import Config
 from common.can.bus import open_bus
 from common.errors import HubotError
+from common.joints import JOINTS
 from common.keys import KeySpace
 from common.lifecycle import ShutdownSignal, setup_logging
 from common.messages import CameraFrame, SimState, SimTruth
@@ -168,7 +169,6 @@ class Sim:
     def _publish_truth(self, pos) -> None:
         if pos is None:
             pos, _ = self.robot.read()
-        from common.joints import JOINTS
         truth = SimTruth(stamp=time.time(), sim_time_s=round(self.sim_time_s, 4),
                          end_effectors=self.robot.end_effectors(),
                          joints={j.name: round(float(x), 5) for j, x in zip(JOINTS, pos)},

@@ -111,3 +111,42 @@ def test_a_missing_can_bridge_is_a_clear_error(tmp_path):
                          capture_output=True, text=True, timeout=60, cwd=REPO)
     assert out.returncode == 2
     assert "no CAN bridge answers" in out.stderr and "hubot-canbus" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_a_restarted_motion_process_takes_the_servos_back(tmp_path):
+    stack = Stack(tmp_path, motion_args=["--diagnostic", "wave"])
+    try:
+        wait_for(lambda: (m := stack.state("motion")) and m["servos_alive"] == len(JOINTS), 30, "servos alive")
+        assert stack.procs["motion"].interrupt() == 0
+        wait_for(lambda: all(s["watchdog_hold"] for s in stack.state("sim")["servos"].values()), 10,
+                 "every servo to hold while no motion process runs")
+        stack.procs["motion"] = Proc("motion", ["-m", "motion_cpu.main", *stack.flags, "--diagnostic", "wave"])
+        stack.procs["motion"].wait_line("hubot-motion: up", 30)
+        # The sim reconnects to the new entry point by itself and the new stream releases the holds.
+        state = wait_for(lambda: (m := stack.state("motion")) and "sim" in m["peers"] and m, 30, "motion to see the sim again")
+        wait_for(lambda: not any(s["watchdog_hold"] for s in stack.state("sim")["servos"].values()), 30,
+                 "the servos to follow the new motion process")
+        assert state["servos_total"] == len(JOINTS)
+    finally:
+        codes = stack.close()
+    assert codes == {"sim": 0, "motion": 0, "canbus": 0}, codes
+
+
+def test_first_signal_stops_cleanly_and_a_second_forces_exit():
+    code = ("import sys, time\n"
+            "from common.lifecycle import ShutdownSignal\n"
+            "s = ShutdownSignal()\n"
+            "print('ready', flush=True)\n"
+            "s.wait()\n"
+            "print('stopping slowly', flush=True)\n"
+            "time.sleep(60)\n")
+    p = Proc("signals", ["-c", code])
+    try:
+        p.wait_line("ready")
+        p.proc.send_signal(2)
+        p.wait_line("stopping slowly")
+        assert p.proc.poll() is None  # the first signal asked; the process is still finishing
+        p.proc.send_signal(2)
+        assert p.proc.wait(timeout=10) == 130
+    finally:
+        p.ensure_dead()
