@@ -2,7 +2,10 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import subprocess
+import sys
 import time
 
 import pytest
@@ -14,7 +17,9 @@ from helpers import wait_for
 from stack import Stack, invalid_frames
 
 pytestmark = pytest.mark.slow
-ZCLI = ["zenoh", "--mode", "peer", "--cfg", "scouting/multicast/enabled:false"]
+# zenoh-cli's script sits beside this interpreter (the venv's bin), which may not be on PATH.
+ZENOH_CLI = shutil.which("zenoh", path=os.path.dirname(sys.executable)) or shutil.which("zenoh") or "zenoh"
+ZCLI = [ZENOH_CLI, "--mode", "peer", "--cfg", "scouting/multicast/enabled:false"]
 
 
 @pytest.fixture(scope="module")
