@@ -10,13 +10,13 @@ import time
 
 import zenoh
 
-from common.cli.flags import add_common_flags, config_from, die
+from common.cli.flags import add_common_flags
+from common.cli.process import load_or_die, run_process
 from common.config import Config
 from common.can.bus import open_bus
-from common.errors import HubotError, MessageError
+from common.errors import MessageError
 from common.joints import JOINTS
 from common.keys import KeySpace
-from common.lifecycle import ShutdownSignal, setup_logging
 from common.messages import Event, MotionState, parse_estop, parse_mode
 from common.zenoh_session import Inbox, open_session
 from motion_cpu.diagnostics import DIAGNOSTICS
@@ -32,8 +32,8 @@ NEEDED_PEERS = ("sensing",)
 class Motion:
     """The motion process: mode and e-stop keys, state queryable, servo driver."""
 
-    def __init__(self, cfg: Config, stack: contextlib.ExitStack) -> None:
-        self.cfg = cfg
+    def __init__(self, cfg: Config, stop: threading.Event, stack: contextlib.ExitStack) -> None:
+        self.cfg, self.stop = cfg, stop
         self.keys = KeySpace(cfg.zenoh.prefix)
         self.modes = ModeState(cfg.motion.mode)
         self.inbox = Inbox()
@@ -110,8 +110,8 @@ class Motion:
     def publish_state(self) -> None:
         self.state_pub.put(self.state().encode())
 
-    def run(self, stop: threading.Event) -> None:
-        while not stop.wait(self.cfg.motion.state_period_s):
+    def run(self) -> None:
+        while not self.stop.wait(self.cfg.motion.state_period_s):
             self.publish_state()
         self.emit("stopping")
 
@@ -122,22 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mode", choices=["search", "interaction", "imitation", "auto"], help="start-up mode (motion.mode)")
     parser.add_argument("--diagnostic", choices=sorted(DIAGNOSTICS), help="run a diagnostic motion (motion.diagnostic)")
     args = parser.parse_args(argv)
-    setup_logging(args.log_level)
-    extra = [f'motion.{k}="{getattr(args, k)}"' for k in ("mode", "diagnostic") if getattr(args, k)]
-    try:
-        cfg = config_from(args, extra)
-    except HubotError as err:
-        die(err)
-    stop = ShutdownSignal()
-    with contextlib.ExitStack() as stack:
-        try:
-            motion = Motion(cfg, stack)
-        except HubotError as err:
-            die(err)
-        print(f"hubot-motion: up, listening on {cfg.zenoh.entry}", flush=True)
-        motion.run(stop.event)
-    log.info("stopped")
-    return 0
+    cfg = load_or_die(args, [f'motion.{k}="{getattr(args, k)}"' for k in ("mode", "diagnostic") if getattr(args, k)])
+    return run_process("motion", cfg, Motion, banner=f"listening on {cfg.zenoh.entry}")
 
 
 if __name__ == "__main__":

@@ -11,13 +11,12 @@ import time
 import can
 import pybullet as p
 
-from common.cli.flags import add_common_flags, config_from, die
+from common.cli.flags import add_common_flags
+from common.cli.process import load_or_die, run_process
 from common.config import Config
 from common.can.bus import open_bus
-from common.errors import HubotError
 from common.joints import JOINTS
 from common.keys import KeySpace
-from common.lifecycle import ShutdownSignal, setup_logging
 from common.messages import CameraFrame, SimState, SimTruth
 from common.zenoh_session import open_session
 from sim.robot import SimRobot
@@ -182,21 +181,8 @@ def main(argv: list[str] | None = None) -> int:
     add_common_flags(parser)
     parser.add_argument("--no-camera", action="store_true", help="do not render or publish camera frames")
     args = parser.parse_args(argv)
-    setup_logging(args.log_level)
-    try:
-        cfg = config_from(args, ["sim.camera_enabled=false"] if args.no_camera else [])
-    except HubotError as err:
-        die(err)
-    stop = ShutdownSignal()
-    with contextlib.ExitStack() as stack:
-        try:
-            sim = Sim(cfg, stop.event, stack)
-        except HubotError as err:
-            die(err)
-        print("hubot-sim: up", flush=True)
-        sim.run()
-    log.info("stopped")
-    return 0
+    cfg = load_or_die(args, ["sim.camera_enabled=false"] if args.no_camera else [])
+    return run_process("sim", cfg, Sim)
 
 
 if __name__ == "__main__":

@@ -7,16 +7,18 @@ the sim and the motion process, separate OS processes, share it. Where SocketCAN
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import logging
 import socket
 import sys
 import threading
 
-from common.cli.flags import add_common_flags, config_from, die
+from common.cli.flags import add_common_flags
+from common.cli.process import load_or_die, run_process
+from common.config import Config
 from common.config.network import CanConfig
-from common.errors import BusError, HubotError
-from common.lifecycle import ShutdownSignal, setup_logging
+from common.errors import BusError
 
 log = logging.getLogger("hubot.canbus")
 
@@ -55,24 +57,25 @@ class Bridge:
         self._thread.join(timeout=2.0)
 
 
+class BridgeApp:
+    """The bridge as a process: serve until stopped."""
+
+    def __init__(self, cfg: Config, stop: threading.Event, stack: contextlib.ExitStack) -> None:
+        self.stop = stop
+        self.bridge = Bridge(cfg.can)
+        stack.callback(self.bridge.close)
+        self.banner = f"serving {cfg.can.bridge_interface}:{cfg.can.bridge_channel} at {self.bridge.url}"
+
+    def run(self) -> None:
+        print(f"hubot-canbus: {self.banner}", flush=True)
+        self.stop.wait()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hubot-canbus", description=__doc__.splitlines()[0])
     add_common_flags(parser)
-    args = parser.parse_args(argv)
-    setup_logging(args.log_level)
-    try:
-        cfg = config_from(args)
-        stop = ShutdownSignal()
-        bridge = Bridge(cfg.can)
-    except HubotError as err:
-        die(err)
-    print(f"hubot-canbus: serving {cfg.can.bridge_interface}:{cfg.can.bridge_channel} at {bridge.url}", flush=True)
-    try:
-        stop.wait()
-    finally:
-        bridge.close()
-    log.info("stopped")
-    return 0
+    cfg = load_or_die(parser.parse_args(argv))
+    return run_process("canbus", cfg, BridgeApp)
 
 
 if __name__ == "__main__":
