@@ -19,7 +19,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-from common.config.learning import FsnnConfig, SomConfig, Ssga2Config
+from common.config.learning import FsnnConfig, SegmentationConfig, SomConfig, Ssga2Config
 from common.config.motion import MotionConfig
 from common.config.network import CanConfig, ZenohConfig
 from common.config.perception import SensingConfig, Ssga1Config
@@ -40,6 +40,7 @@ class Config:
     sensing: SensingConfig = field(default_factory=SensingConfig)
     ssga1: Ssga1Config = field(default_factory=Ssga1Config)
     motion: MotionConfig = field(default_factory=MotionConfig)
+    segmentation: SegmentationConfig = field(default_factory=SegmentationConfig)
     fsnn: FsnnConfig = field(default_factory=FsnnConfig)
     som: SomConfig = field(default_factory=SomConfig)
     ssga2: Ssga2Config = field(default_factory=Ssga2Config)

@@ -1,0 +1,128 @@
+"""Cut the stream of hand observations (``hubot/sensing/hand``) into gestures.
+
+A gesture starts when the hand starts moving and ends when it has rested, or been out of
+view, for ``rest_s``; one that is too short or too small is dropped. Pure: the caller feeds
+observations (with their own timestamps) and gets finished gestures back.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from common.config.learning import SegmentationConfig
+
+_EPS_S = 1e-9  # frame times like n / 30 are not exact in binary
+
+
+@dataclass(frozen=True)
+class HandObservation:
+    """One hand detection: the camera frame number, its time, and the glove centre if found."""
+
+    frame: int
+    timestamp_s: float
+    found: bool
+    u: float = 0.0
+    v: float = 0.0
+
+
+@dataclass(frozen=True)
+class Gesture:
+    """A finished gesture: the hand path in pixels and the times of its samples."""
+
+    path_uv: np.ndarray       # (n, 2)
+    timestamps_s: np.ndarray  # (n,)
+    first_frame: int
+    last_frame: int
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.timestamps_s[-1] - self.timestamps_s[0])
+
+
+@dataclass
+class SegmenterStats:
+    """Counts a process can publish: gestures emitted and dropped (by reason)."""
+
+    emitted: int = 0
+    too_short: int = 0
+    too_small: int = 0
+    out_of_order: int = 0
+
+
+class GestureSegmenter:
+    """Feed observations in time order with :meth:`feed`; it returns a :class:`Gesture` when one ends."""
+
+    def __init__(self, config: SegmentationConfig = SegmentationConfig()):
+        self.config = config
+        self.stats = SegmenterStats()
+        self._recent: deque[HandObservation] = deque()  # found observations within the speed window
+        self._samples: list[HandObservation] = []      # the gesture in progress
+        self._last_motion_s: float | None = None
+        self._last_t: float | None = None
+
+    @property
+    def active(self) -> bool:
+        """True while a gesture is in progress."""
+        return bool(self._samples)
+
+    def _speed_px_s(self, obs: HandObservation) -> float:
+        """Hand speed over the last ``speed_window_s`` (robust to frame-to-frame pixel noise)."""
+        self._recent.append(obs)
+        window = self.config.speed_window_s
+        while len(self._recent) > 2 and obs.timestamp_s - self._recent[1].timestamp_s >= window:
+            self._recent.popleft()  # keep the newest sample that is at least a window old
+        first = self._recent[0]
+        dt = obs.timestamp_s - first.timestamp_s
+        return float(np.hypot(obs.u - first.u, obs.v - first.v) / dt) if dt > 0 else 0.0
+
+    def feed(self, obs: HandObservation) -> Gesture | None:
+        """Take one observation; return the gesture that it ends, if any."""
+        cfg = self.config
+        if self._last_t is not None and obs.timestamp_s <= self._last_t:
+            self.stats.out_of_order += 1
+            return None
+        self._last_t = obs.timestamp_s
+        if not obs.found or not (np.isfinite(obs.u) and np.isfinite(obs.v)):
+            self._recent.clear()
+            if self._samples and obs.timestamp_s - self._last_motion_s >= cfg.rest_s:
+                return self._finish()
+            return None
+        moving = self._speed_px_s(obs) >= cfg.move_speed_px_s
+        if not self._samples:
+            if moving:
+                # The gesture starts where the hand was a window ago (the start of the motion).
+                self._samples = list(self._recent)
+                self._last_motion_s = obs.timestamp_s
+            return None
+        self._samples.append(obs)
+        if moving:
+            self._last_motion_s = obs.timestamp_s
+        if obs.timestamp_s - self._last_motion_s >= cfg.rest_s - _EPS_S:
+            return self._finish()
+        if obs.timestamp_s - self._samples[0].timestamp_s >= cfg.max_duration_s - _EPS_S:
+            return self._finish(cut=True)
+        return None
+
+    def flush(self) -> Gesture | None:
+        """End the stream: finish a gesture in progress (if it qualifies)."""
+        return self._finish() if self._samples else None
+
+    def _finish(self, cut: bool = False) -> Gesture | None:
+        """Close the gesture in progress: drop the resting tail, then check duration and size."""
+        cfg = self.config
+        end_s = self._samples[-1].timestamp_s if cut else self._last_motion_s
+        samples = [s for s in self._samples if s.timestamp_s <= end_s]
+        self._samples = []
+        self._recent.clear()
+        path = np.array([[s.u, s.v] for s in samples])
+        times = np.array([s.timestamp_s for s in samples])
+        if len(samples) < 2 or times[-1] - times[0] < cfg.min_duration_s:
+            self.stats.too_short += 1
+            return None
+        if np.linalg.norm(path.max(axis=0) - path.min(axis=0)) < cfg.min_extent_px:
+            self.stats.too_small += 1
+            return None
+        self.stats.emitted += 1
+        return Gesture(path_uv=path, timestamps_s=times, first_frame=samples[0].frame, last_frame=samples[-1].frame)

@@ -1,0 +1,39 @@
+"""Helper process for the SIGKILL test: writes trials to a knowledge base until killed.
+
+Usage: python kb_writer.py DATA_DIR. After each commit prints ``committed <id>``; then it
+starts the next trial's transaction, writes part of it, prints ``mid <n>`` and blocks on
+stdin, so the parent can kill it inside an open transaction.
+"""
+import sys
+
+import numpy as np
+
+from motion_cpu.learning.knowledge_base import KnowledgeBase
+
+
+def trial_values(n: int) -> dict:
+    """The deterministic content of trial ``n`` (the test recomputes it to compare)."""
+    rng = np.random.default_rng(n)
+    return dict(node=n % 10, is_new=n < 10, arm="right", trajectory_rad=rng.uniform(-1, 1, (10, 4)),
+                fitness=1.0 / (n + 1), fitness_history=np.array([[200.0, 2.0], [5000.0, 1.0 / (n + 1)]]),
+                som_weights=rng.standard_normal((10, 325)), som_hits=np.arange(10) + n,
+                fsnn_weights=rng.uniform(0, 1, (25, 25)))
+
+
+def main() -> None:
+    commits = int(sys.argv[2])
+    with KnowledgeBase(sys.argv[1]) as kb:
+        for n in range(commits):
+            trial_id = kb.record_trial(**trial_values(n))
+            print(f"committed {trial_id}", flush=True)
+        v = trial_values(commits)
+        with kb.transaction():
+            kb.put_array("som_weights", v["som_weights"])
+            kb.put_node(v["node"], v["arm"], v["trajectory_rad"], -1.0)
+            kb.add_trial(v["node"], v["is_new"], v["arm"], v["fitness"], v["fitness_history"])
+            print(f"mid {commits}", flush=True)
+            sys.stdin.readline()  # the parent kills us here
+
+
+if __name__ == "__main__":
+    main()
