@@ -1,0 +1,96 @@
+"""Sensing benchmark: per-frame time of the whole pipeline vs an OpenCV blob baseline, and both trackers' accuracy.
+
+Run ``python bench/bench_sensing.py``: one core, prints a table, writes bench/results/sensing.json.
+"""
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from common.config import load_config  # noqa: E402
+from common.messages import CameraFrame  # noqa: E402
+from sensing_cpu.baseline import BlobCentroid  # noqa: E402
+from sensing_cpu.evaluation import GloveScore  # noqa: E402
+from sensing_cpu.pipeline import SensingPipeline  # noqa: E402
+from sim.frames import render_sequence  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results" / "sensing.json"
+SIZES = [(160, 120), (320, 240), (640, 480)]
+
+
+def one_core() -> None:
+    cv2.setNumThreads(1)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+
+def run(frames, seed: int = 0) -> dict:
+    """Time and score the pipeline and the baseline on the same frames."""
+    cfg = load_config(overrides=[f"ssga1.seed={seed}"])
+    pipe, base = SensingPipeline(cfg.sensing, cfg.ssga1), BlobCentroid(cfg.sensing)
+    t_pipe, t_base, s_pipe, s_base = [], [], GloveScore(), GloveScore()
+    for i, img, truth in frames:
+        frame = CameraFrame(i, 0.0, img)
+        t0 = time.perf_counter()
+        r = pipe.process(frame)
+        t1 = time.perf_counter()
+        found, u, v = base.track(img)
+        t2 = time.perf_counter()
+        t_pipe.append((t1 - t0) * 1e3)
+        t_base.append((t2 - t1) * 1e3)
+        s_pipe.add(r.hand.found, r.hand.u, r.hand.v, truth["glove"])
+        s_base.add(found, u, v, truth["glove"])
+    return {"pipeline_ms": {"median": float(np.median(t_pipe)), "p95": float(np.percentile(t_pipe, 95))},
+            "baseline_ms": {"median": float(np.median(t_base)), "p95": float(np.percentile(t_base, 95))},
+            "pipeline": s_pipe.summary(), "baseline": s_base.summary()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--frames", type=int, default=900, help="frames per set (30 Hz; 900 = 30 s)")
+    parser.add_argument("--quick", action="store_true", help="300 frames per set")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.frames = 300
+    one_core()
+    sim = load_config().sim
+    out: dict = {"frames": args.frames, "speed": {}, "accuracy": {}}
+    for w, h in SIZES:
+        frames = list(render_sequence(sim, args.frames, camera_width=w, camera_height=h))
+        out["speed"][f"{w}x{h}"] = run(frames)
+        if (w, h) == (160, 120):
+            out["accuracy"]["clean"] = out["speed"][f"{w}x{h}"]
+    out["accuracy"]["distractor"] = run(list(render_sequence(sim, args.frames, distractor=True)))
+
+    print(f"sensing pipeline vs OpenCV baseline (HSV inRange + largest blob), one core, {args.frames} frames per set")
+    print(f"{'size':>9} | {'pipeline ms p50':>15} {'p95':>6} | {'baseline ms p50':>15} {'p95':>6}")
+    for size, r in out["speed"].items():
+        print(f"{size:>9} | {r['pipeline_ms']['median']:15.3f} {r['pipeline_ms']['p95']:6.3f} | "
+              f"{r['baseline_ms']['median']:15.3f} {r['baseline_ms']['p95']:6.3f}")
+    print()
+    print(f"{'set (160x120)':>14} {'tracker':>9} | {'median px':>9} {'p95 px':>8} {'found|vis':>9} {'silent|hid':>10}")
+    for name, r in out["accuracy"].items():
+        for tracker in ("pipeline", "baseline"):
+            s = r[tracker]
+            print(f"{name:>14} {tracker:>9} | {s['median_px']:9.2f} {s['p95_px']:8.2f} "
+                  f"{s['found_rate']:9.3f} {s['silent_rate']:10.3f}")
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(out, indent=2, default=lambda x: None if not np.isfinite(x) else x))
+    print(f"\nwrote {RESULTS}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

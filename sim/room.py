@@ -1,0 +1,62 @@
+"""The room the robot stands in: a box floor (much cheaper to render than plane.urdf), walls, clutter."""
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+
+def body(client: int, shape: int, half: tuple[float, ...], pos, rgba, orn=(0, 0, 0, 1)) -> int:
+    """A static visual-only body (no collision: nothing here touches the robot)."""
+    kw = {"rgbaColor": list(rgba), "physicsClientId": client}
+    if shape == p.GEOM_BOX:
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half), **kw)
+    elif shape == p.GEOM_SPHERE:
+        vis = p.createVisualShape(p.GEOM_SPHERE, radius=half[0], **kw)
+    else:
+        vis = p.createVisualShape(p.GEOM_CYLINDER, radius=half[0], length=2 * half[1], **kw)
+    return p.createMultiBody(baseMass=0, baseVisualShapeIndex=vis, baseCollisionShapeIndex=-1,
+                             basePosition=list(pos), baseOrientation=list(orn), physicsClientId=client)
+
+
+FLOOR = (0.62, 0.58, 0.52, 1)
+WALL = (0.82, 0.80, 0.74, 1)
+#: A blue like the glove's; on a stand to the robot's right, well away from where the person stands.
+DISTRACTOR_POS = (3.0, -1.35, 1.0)
+DISTRACTOR_RADIUS_M = 0.15
+
+
+def build_room(client: int, *, clutter: bool, distractor: bool) -> dict[str, int]:
+    """Floor, back and side walls, optional furniture and the optional blue distractor; returns the body ids."""
+    ids = {
+        "floor": body(client, p.GEOM_BOX, (5.0, 5.0, 0.01), (0, 0, -0.01), FLOOR),
+        "back_wall": body(client, p.GEOM_BOX, (0.02, 3.0, 1.4), (3.8, 0, 1.4), WALL),
+        "left_wall": body(client, p.GEOM_BOX, (4.0, 0.02, 1.4), (0, 3.0, 1.4), WALL),
+        "right_wall": body(client, p.GEOM_BOX, (4.0, 0.02, 1.4), (0, -3.0, 1.4), WALL),
+    }
+    if clutter:
+        ids["table"] = body(client, p.GEOM_BOX, (0.35, 0.5, 0.36), (2.6, 1.5, 0.36), (0.45, 0.30, 0.18, 1))
+        ids["box_red"] = body(client, p.GEOM_BOX, (0.12, 0.12, 0.12), (2.6, 1.3, 0.84), (0.75, 0.15, 0.12, 1))
+        ids["box_yellow"] = body(client, p.GEOM_BOX, (0.1, 0.15, 0.08), (2.6, 1.75, 0.80), (0.85, 0.75, 0.2, 1))
+        ids["shelf"] = body(client, p.GEOM_BOX, (0.18, 0.45, 0.8), (3.55, -0.6, 0.8), (0.55, 0.45, 0.35, 1))
+        ids["pot"] = body(client, p.GEOM_CYLINDER, (0.14, 0.2), (3.2, 2.2, 0.2), (0.5, 0.32, 0.2, 1))
+        ids["plant"] = body(client, p.GEOM_SPHERE, (0.3,), (3.2, 2.2, 0.65), (0.2, 0.5, 0.2, 1))
+        ids["poster"] = body(client, p.GEOM_BOX, (0.01, 0.35, 0.25), (3.77, 0.9, 1.6), (0.3, 0.55, 0.45, 1))
+    if distractor:
+        x, y, z = DISTRACTOR_POS
+        ids["stand"] = body(client, p.GEOM_CYLINDER, (0.03, (z - DISTRACTOR_RADIUS_M) / 2),
+                            (x, y, (z - DISTRACTOR_RADIUS_M) / 2), (0.3, 0.3, 0.3, 1))
+        ids["distractor"] = body(client, p.GEOM_SPHERE, (DISTRACTOR_RADIUS_M,), DISTRACTOR_POS, (0.1, 0.2, 0.9, 1))
+    return ids
+
+
+def z_to(direction: np.ndarray) -> tuple[float, float, float, float]:
+    """Quaternion turning the z axis onto ``direction`` (cylinders are built along z)."""
+    d = np.asarray(direction, dtype=float)
+    d = d / (np.linalg.norm(d) or 1.0)
+    axis = np.cross([0.0, 0.0, 1.0], d)
+    s = np.linalg.norm(axis)
+    if s < 1e-9:
+        return (0.0, 0.0, 0.0, 1.0) if d[2] > 0 else (1.0, 0.0, 0.0, 0.0)
+    angle = np.arctan2(s, d[2])
+    axis = axis / s * np.sin(angle / 2)
+    return (float(axis[0]), float(axis[1]), float(axis[2]), float(np.cos(angle / 2)))
