@@ -13,7 +13,7 @@ import zenoh
 
 from common.can import protocol as proto
 from common.joints import BY_NAME, JOINTS
-from helpers import wait_for
+from helpers import free_port, wait_for
 from stack import Stack, invalid_frames
 
 pytestmark = pytest.mark.slow
@@ -143,3 +143,28 @@ def test_losing_sensing_falls_back_to_search(stack):
     token.undeclare()
     state = wait_for(lambda: (s := stack.state("motion")) and "sensing" not in s["peers"] and s, 20, "sensing gone")
     assert state["behaviour"] == "search" and state["mode"] == "imitation"
+
+
+def hubot_cli(stack, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "common.cli.hubot", *args, "--connect", f"tcp/127.0.0.1:{stack.zenoh_port}"],
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_hubot_cli_sets_and_reads_the_mode_and_reports_status(stack):
+    out = hubot_cli(stack, "mode", "set", "interaction")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "mode=interaction behaviour=interaction estop=false"
+    assert stack.state("motion")["mode"] == "interaction"
+    assert hubot_cli(stack, "mode", "get").stdout.startswith("mode=interaction")
+    bad = hubot_cli(stack, "mode", "set", "dance")
+    assert bad.returncode == 2 and "'dance' is not one of" in bad.stderr and "Traceback" not in bad.stderr
+    status = hubot_cli(stack, "status")
+    assert "motion   alive" in status.stdout and "sim      alive" in status.stdout
+    assert "sensing  DOWN" in status.stdout and status.returncode == 1  # this stack runs no sensing process
+    assert f"servos {len(JOINTS)}/{len(JOINTS)} alive" in status.stdout
+
+
+def test_hubot_cli_without_a_robot_says_so():
+    out = subprocess.run([sys.executable, "-m", "common.cli.hubot", "mode", "get", "--connect", f"tcp/127.0.0.1:{free_port()}"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "hubot-motion is not reachable" in out.stderr
