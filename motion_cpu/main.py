@@ -7,6 +7,7 @@ import logging
 import sys
 import threading
 import time
+from pathlib import Path
 
 import zenoh
 
@@ -17,9 +18,14 @@ from common.can.bus import open_bus
 from common.errors import MessageError
 from common.joints import JOINTS
 from common.keys import KeySpace
-from common.messages import Event, MotionState, parse_estop, parse_mode
+from common.messages import Event, HandObservation, MotionState, parse_estop, parse_mode
 from common.zenoh_session import Inbox, open_session
+from motion_cpu.behaviour import ImitationBehaviour
 from motion_cpu.diagnostics import DIAGNOSTICS
+from motion_cpu.imitation import ImitationLearner
+from motion_cpu.learning.knowledge_base import KnowledgeBase
+from motion_cpu.learning.segmentation import GestureSegmenter
+from motion_cpu.playback import Player
 from motion_cpu.mode import ModeState
 from motion_cpu.servo_driver import ServoDriver
 
@@ -30,7 +36,7 @@ NEEDED_PEERS = ("sensing",)
 
 
 class Motion:
-    """The motion process: mode and e-stop keys, state queryable, servo driver."""
+    """The motion process: mode and e-stop keys, state queryable, servo driver, imitative learning."""
 
     def __init__(self, cfg: Config, stop: threading.Event, stack: contextlib.ExitStack) -> None:
         self.cfg, self.stop = cfg, stop
@@ -46,9 +52,18 @@ class Motion:
         self.state_pub = self.session.declare_publisher(self.keys.motion_state)
         self.bus = open_bus(cfg.can)
         stack.callback(self.bus.shutdown)
-        make_source = DIAGNOSTICS[cfg.motion.diagnostic]
-        self.driver = ServoDriver(self.bus, cfg.can, make_source(time.monotonic())).start()
+        self.kb = KnowledgeBase(Path(cfg.motion.data_dir).expanduser(), cfg.som.knowledge_file)
+        stack.callback(self.kb.close)
+        self.player = Player(DIAGNOSTICS[cfg.motion.diagnostic](time.monotonic()))
+        self.driver = ServoDriver(self.bus, cfg.can, self.player).start()
         stack.callback(self.driver.close)
+        seg = cfg.segmentation
+        learner = ImitationLearner(cfg, self.kb, (seg.image_width_px, seg.image_height_px))
+        self.imitation = ImitationBehaviour(learner, GestureSegmenter(seg), self.player, cfg.motion.imitation_arm,
+                                            active=lambda: self.modes.snapshot()[1] == "imitation" and not self.driver.estop,
+                                            measured=self.driver.measured, emit=self.emit)
+        stack.callback(self.imitation.close)
+        self.inbox.subscribe(self.session, self.keys.sensing_hand, HandObservation.decode, self.imitation.on_hand)
         self.inbox.subscribe(self.session, self.keys.motion_mode, parse_mode, self._on_mode, self._on_rejected)
         self.inbox.subscribe(self.session, self.keys.motion_estop, parse_estop, self._on_estop, self._on_rejected)
         self.session.liveliness().declare_subscriber(self.keys.alive_all, self._on_liveliness, history=True)
@@ -69,6 +84,7 @@ class Motion:
 
     def _on_estop(self, word: str) -> None:
         if word == "engage":
+            self.player.stop()
             self.driver.engage_estop()
         else:
             self.driver.release_estop()
@@ -80,17 +96,21 @@ class Motion:
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         process = self.keys.process_of(str(sample.key_expr))
-        with self._peers_lock:
-            if sample.kind == zenoh.SampleKind.PUT:
-                self.peers.add(process)
-            else:
-                self.peers.discard(process)
         if sample.kind == zenoh.SampleKind.PUT:
+            with self._peers_lock:
+                self.peers.add(process)
             self.emit("peer_up", process=process)
-        else:
-            self.emit("peer_lost", process=process)
-            if process in NEEDED_PEERS:
-                self.emit("behaviour_changed", behaviour=self.modes.fall_back(), reason=f"{process} lost")
+            return
+        behaviour = None
+        if process in NEEDED_PEERS:
+            # Fall back before the peer leaves the state, so no reader sees one without the other.
+            self.player.stop()  # stop the arms: what they were reproducing came from sensing
+            behaviour = self.modes.fall_back()
+        with self._peers_lock:
+            self.peers.discard(process)
+        self.emit("peer_lost", process=process)
+        if behaviour is not None:
+            self.emit("behaviour_changed", behaviour=behaviour, reason=f"{process} lost")
 
     # -- state -------------------------------------------------------------------------------------
     def state(self) -> MotionState:
@@ -102,7 +122,8 @@ class Motion:
                            diagnostic=self.cfg.motion.diagnostic, joints=joints,
                            servos_alive=sum(1 for j in joints.values() if j["alive"]), servos_total=len(JOINTS),
                            peers=peers, rejected_messages=self.inbox.total_rejected,
-                           rejected_frames=self.driver.rejected_frames, stamp=time.time())
+                           rejected_frames=self.driver.rejected_frames, learning=self.imitation.summary(),
+                           stamp=time.time())
 
     def _on_state_query(self, query: zenoh.Query) -> None:
         query.reply(self.keys.motion_state, self.state().encode())

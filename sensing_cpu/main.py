@@ -87,7 +87,7 @@ class Sensing:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hubot-sensing", description=__doc__)
-    add_common_flags(parser, can=False)
+    add_common_flags(parser)  # the CAN flags are accepted (and unused) so every process takes the same flags
     parser.add_argument("--camera", metavar="SOURCE", help="sim | file:PATH | device:N (sensing.camera)")
     parser.add_argument("--fast", action="store_true", help="play a file as fast as possible (sensing.realtime=false)")
     parser.add_argument("--debug-overlay", action="store_true", help="publish overlay frames on hubot/sensing/debug")

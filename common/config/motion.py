@@ -20,6 +20,8 @@ class MotionConfig:
     data_dir: str = "~/.local/share/hubot"
     #: Period of hubot/motion/state publications (s); the queryable answers any time.
     state_period_s: float = 0.5
+    #: The arm that reproduces what the person shows (the person's right hand -> this arm, mirrored).
+    imitation_arm: str = "right"
 
     def __post_init__(self) -> None:
         s = "motion"
@@ -27,3 +29,4 @@ class MotionConfig:
         f.choice(s, "diagnostic", self.diagnostic, DIAGNOSTICS)
         f.text(s, "data_dir", self.data_dir)
         f.number(s, "state_period_s", self.state_period_s, lo=0.05, hi=60.0)
+        f.choice(s, "imitation_arm", self.imitation_arm, ("right", "left"))

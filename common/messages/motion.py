@@ -61,6 +61,8 @@ class MotionState(JsonMessage):
     peers: list[str] = field(default_factory=list)
     rejected_messages: int = 0
     rejected_frames: int = 0
+    #: Imitative learning: trials, nodes used, gestures seen and skipped, the last trial.
+    learning: dict[str, Any] = field(default_factory=dict)
     stamp: float = 0.0
 
     def validate(self) -> None:

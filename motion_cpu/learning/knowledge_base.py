@@ -68,13 +68,17 @@ def _load(shape: str, data: str) -> np.ndarray:
 
 
 class KnowledgeBase:
-    """Open (or create) ``<data_dir>/<file_name>``; use as a context manager or call ``close()``."""
+    """Open (or create) ``<data_dir>/<file_name>``; use as a context manager or call ``close()``.
+
+    Any thread may use it, but only one at a time (the motion process's learning thread).
+    """
 
     def __init__(self, data_dir: str | Path, file_name: str = "knowledge.db"):
         self.path = Path(data_dir).expanduser() / file_name
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._db = sqlite3.connect(self.path, isolation_level=None, timeout=5.0)
+            # Opened by the process's main thread, used by its learning thread: one thread at a time.
+            self._db = sqlite3.connect(self.path, isolation_level=None, timeout=5.0, check_same_thread=False)
         except (OSError, sqlite3.Error) as err:
             raise KnowledgeBaseError(f"knowledge base {self.path}: cannot be opened ({err})") from err
         try:

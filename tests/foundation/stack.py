@@ -49,9 +49,10 @@ class BusMonitor:
 
 
 class Stack:
-    """canbus + motion + sim as real subprocesses, plus a Zenoh session and a bus monitor for the test."""
+    """canbus + motion + sim (+ sensing) as real subprocesses, plus a Zenoh session and a bus monitor for the test."""
 
-    def __init__(self, tmp: Path, motion_args: list[str] | None = None, extra: list[str] | None = None) -> None:
+    def __init__(self, tmp: Path, motion_args: list[str] | None = None, extra: list[str] | None = None,
+                 camera: bool = False) -> None:
         self.zenoh_port, self.bridge_port = free_port(), free_port()
         self.flags = stack_flags(self.zenoh_port, self.bridge_port, tmp) + list(extra or [])
         self.cfg = load_config(overrides=[f'zenoh.entry="tcp/127.0.0.1:{self.zenoh_port}"',
@@ -66,8 +67,11 @@ class Stack:
             self.procs["canbus"].wait_line("serving", 30)
             self.procs["motion"] = Proc("motion", ["-m", "motion_cpu.main", *self.flags, *(motion_args or [])])
             self.procs["motion"].wait_line("hubot-motion: up", 30)
-            self.procs["sim"] = Proc("sim", ["-m", "sim.main", *self.flags, "--no-camera"])
+            self.procs["sim"] = Proc("sim", ["-m", "sim.main", *self.flags, *([] if camera else ["--no-camera"])])
             self.procs["sim"].wait_line("hubot-sim: up", 60)
+            if camera:
+                self.procs["sensing"] = Proc("sensing", ["-m", "sensing_cpu.main", *self.flags])
+                self.procs["sensing"].wait_line("hubot-sensing: up", 60)
             self.session = open_session(self.cfg.zenoh)
             self.monitor = BusMonitor(f"ws://127.0.0.1:{self.bridge_port}/")
             wait_for(lambda: self.state("sim") is not None, 30, "the sim state queryable")
@@ -86,7 +90,7 @@ class Stack:
             self.monitor.close()
         if self.session is not None:
             self.session.close()
-        for name in ("sim", "motion", "canbus"):
+        for name in ("sensing", "sim", "motion", "canbus"):
             p = self.procs.get(name)
             if p is not None:
                 if p.proc.poll() is None:

@@ -1,0 +1,112 @@
+"""Imitative learning in the motion process: hand stream -> gestures -> trials -> the arm plays them.
+
+Runs while the behaviour is ``imitation``. Gestures are cut from ``hubot/sensing/hand`` by the
+segmenter; each one becomes a trial on a worker thread (SSGA-2 takes tens of ms, playback
+seconds); a gesture that ends while the robot is busy waits, and a newer one replaces it
+(the skipped one is counted).
+"""
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+
+from common.joints import ARM_JOINTS
+from common.messages import HandObservation
+from motion_cpu.imitation import ImitationLearner
+from motion_cpu.learning.segmentation import Gesture, GestureSegmenter
+from motion_cpu.learning.segmentation import HandObservation as SegmentSample
+from motion_cpu.playback import Player
+
+log = logging.getLogger(__name__)
+
+
+class ImitationBehaviour:
+    """Segments the hand stream while ``active()``, learns from each gesture, plays the result."""
+
+    def __init__(self, learner: ImitationLearner, segmenter: GestureSegmenter, player: Player, arm: str,
+                 active: Callable[[], bool], measured: Callable[[], dict[str, float | None]],
+                 emit: Callable[..., None]) -> None:
+        self.learner, self.segmenter, self.player, self.arm = learner, segmenter, player, arm
+        self._active, self._measured, self._emit = active, measured, emit
+        self._queue: queue.Queue[Gesture] = queue.Queue(maxsize=1)
+        self._stop = threading.Event()
+        self.skipped = 0
+        self.wrong_size = 0
+        self.last_trial: dict | None = None
+        self._worker = threading.Thread(target=self._run, name="imitation", daemon=True)
+        self._worker.start()
+
+    def on_hand(self, obs: HandObservation) -> None:
+        """Feed one hand observation (only while imitating); a finished gesture starts a trial."""
+        if not self._active():
+            if self.segmenter.active:
+                self.segmenter.flush()
+            return
+        if (obs.width, obs.height) != self.learner.image_size:
+            self.wrong_size += 1
+            if self.wrong_size == 1:
+                log.warning("hand observations are %dx%d but learning is set up for %dx%d "
+                            "(segmentation.image_width_px/height_px): ignoring them",
+                            obs.width, obs.height, *self.learner.image_size)
+            return
+        gesture = self.segmenter.feed(SegmentSample(obs.frame, obs.stamp, obs.found, obs.u or 0.0, obs.v or 0.0))
+        if gesture is None:
+            return
+        # One gesture waits while a trial is planned or played; a newer one replaces it.
+        try:
+            stale = self._queue.get_nowait()
+        except queue.Empty:
+            stale = None
+        if stale is not None:
+            self.skipped += 1
+            self._emit("gesture_skipped", reason="a newer gesture ended while the robot was busy",
+                       frames=[stale.first_frame, stale.last_frame])
+        self._queue.put_nowait(gesture)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                gesture = self._queue.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            try:
+                self._trial(gesture)
+            except Exception:  # a failed trial must not end learning; the knowledge base rolled it back
+                log.exception("trial failed")
+                self._emit("trial_failed", frames=[gesture.first_frame, gesture.last_frame])
+
+    def _trial(self, gesture: Gesture) -> None:
+        self._emit("gesture", frames=[gesture.first_frame, gesture.last_frame],
+                   duration_s=round(gesture.duration_s, 2), samples=len(gesture.path_uv))
+        current = self._measured()
+        start = [current[n] for n in ARM_JOINTS[self.arm]]
+        t0 = time.monotonic()
+        result = self.learner.trial(gesture, self.arm, None if None in start else np.array(start))
+        plan_ms = (time.monotonic() - t0) * 1000
+        self.last_trial = {"trial": result.trial_id, "node": result.node, "new": result.is_new,
+                           "fitness": round(result.plan.fitness, 5),
+                           "mean_error_mm": round(result.plan.mean_error_m * 1000, 2),
+                           "evaluations": result.plan.evaluations, "plan_ms": round(plan_ms, 1)}
+        self._emit("trial", **self.last_trial)
+        end_s = self.player.play(self.arm, result.plan.trajectory_rad, gesture.duration_s, time.monotonic(),
+                                 {k: v for k, v in current.items() if v is not None})
+        while self.player.playing and time.monotonic() < end_s + 1.0 and not self._stop.wait(0.05):
+            pass
+        self._emit("reproduced", trial=result.trial_id, node=result.node)
+
+    def summary(self) -> dict:
+        """For hubot/motion/state."""
+        used = int(np.count_nonzero(self.learner.som.hits))
+        return {"trials": self.learner.trials, "nodes_used": used, "gestures": self.segmenter.stats.emitted,
+                "skipped": self.skipped, "wrong_size": self.wrong_size, "playing": self.player.playing, "last_trial": self.last_trial}
+
+    def close(self) -> None:
+        """Stop the worker (joined with a deadline); a trial being committed finishes first."""
+        self._stop.set()
+        self.player.stop()
+        self._worker.join(timeout=5.0)
