@@ -52,6 +52,8 @@ class ServoDriver:
         self.bus, self.cfg = bus, cfg
         self._source = source
         self._lock = threading.Lock()
+        #: Held for a whole command cycle, so an e-stop is never followed by a command of a cycle in flight.
+        self._cycle_lock = threading.Lock()
         self.health = {j.node_id: JointHealth(j.node_id) for j in JOINTS}
         self.targets = {j.name: NEUTRAL_POSE_RAD[j.name] for j in JOINTS}
         self.sent = dict(self.targets)
@@ -86,19 +88,21 @@ class ServoDriver:
     # -- e-stop ---------------------------------------------------------------------------------
     def engage_estop(self) -> None:
         """Latch the e-stop: stop streaming commands and tell every servo at once."""
-        with self._lock:
-            self.estop = True
-        self._send_estop(True)
+        with self._cycle_lock:
+            with self._lock:
+                self.estop = True
+            self._send_estop(True)
 
     def release_estop(self) -> None:
         """Release the latch; commands resume from the measured pose."""
-        with self._lock:
-            self.estop = False
-            for j in JOINTS:
-                pos = self.health[j.node_id].position_rad
-                if pos is not None:
-                    self.targets[j.name] = pos
-        self._send_estop(False)
+        with self._cycle_lock:
+            with self._lock:
+                self.estop = False
+                for j in JOINTS:
+                    pos = self.health[j.node_id].position_rad
+                    if pos is not None:
+                        self.targets[j.name] = pos
+            self._send_estop(False)
 
     def _send_estop(self, engage: bool) -> None:
         self._estop_counter += 1
@@ -124,29 +128,34 @@ class ServoDriver:
         last_estop = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
-            with self._lock:
-                estop, source = self.estop, self._source
-            if estop:
-                if now - last_estop >= estop_period:
+            with self._cycle_lock:
+                self._cycle(now)
+                if self.estop and now - last_estop >= estop_period:
                     self._send_estop(True)  # repeat the latch so a servo that rebooted hears it
                     last_estop = now
-            else:
-                try:
-                    wanted = source(now)
-                except Exception:  # a behaviour bug must not stop the stream: keep the last targets
-                    log.exception("trajectory source failed; holding the last targets")
-                    wanted = {}
-                self.targets = self.safe_targets(wanted)
-                self._counter = (self._counter + 1) & 0xFF
-                for j in JOINTS:
-                    self._send(proto.encode_command(j.node_id, self.targets[j.name], j.max_velocity_rad_s, self._counter))
-                self.sent = dict(self.targets)
-                self.cycles += 1
             next_t += period
             delay = next_t - time.monotonic()
             if delay < -0.5:
                 next_t = time.monotonic()
             self._stop.wait(max(0.0, delay))
+
+    def _cycle(self, now_s: float) -> None:
+        """One command cycle: ask the source, clamp, send a JointCommand per joint (none under e-stop)."""
+        with self._lock:
+            estop, source = self.estop, self._source
+        if estop:
+            return
+        try:
+            wanted = source(now_s)
+        except Exception:  # a behaviour bug must not stop the stream: keep the last targets
+            log.exception("trajectory source failed; holding the last targets")
+            wanted = {}
+        self.targets = self.safe_targets(wanted)
+        self._counter = (self._counter + 1) & 0xFF
+        for j in JOINTS:
+            self._send(proto.encode_command(j.node_id, self.targets[j.name], j.max_velocity_rad_s, self._counter))
+        self.sent = dict(self.targets)
+        self.cycles += 1
 
     def _send(self, msg: can.Message) -> None:
         try:
