@@ -1,16 +1,18 @@
 """Thin clients over the key space: mode, e-stop and status, for users without zenoh-cli."""
 from __future__ import annotations
 
+import contextlib
 import json
 import time
+from typing import Iterator
 
 import zenoh
 
 from common.config import Config
 from common.errors import HubotError, MessageError
 from common.keys import PROCESSES, KeySpace
-from common.messages import MotionState, parse_estop, parse_mode
-from common.zenoh_session import alive_processes, get_one, open_session
+from common.messages import Event, MotionState, parse_estop, parse_mode
+from common.zenoh_session import Inbox, alive_processes, get_one, open_session
 
 
 class NotRunning(HubotError):
@@ -96,5 +98,23 @@ def status(cfg: Config) -> dict:
             except ValueError as err:
                 raise MessageError(f"{key}: answer is not JSON ({err})") from None
         return out
+    finally:
+        session.close()
+
+
+def _format_event(event: Event) -> str:
+    detail = " ".join(f"{k}={v}" for k, v in event.detail.items())
+    return f"{time.strftime('%H:%M:%S', time.localtime(event.stamp))} {event.type} {detail}".rstrip()
+
+
+@contextlib.contextmanager
+def print_events(cfg: Config, prefix: str = "") -> Iterator[None]:
+    """Print each event on hubot/motion/events as one line while the context is open."""
+    keys = KeySpace(cfg.zenoh.prefix)
+    session = open_session(cfg.zenoh)
+    inbox = Inbox()
+    try:
+        inbox.subscribe(session, keys.motion_events, Event.decode, lambda e: print(prefix + _format_event(e), flush=True))
+        yield
     finally:
         session.close()

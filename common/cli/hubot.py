@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -27,16 +28,19 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     cfg = config_from(args)
     log_dir = Path(args.log_dir or Path(cfg.motion.data_dir).expanduser() / "logs")
-    motion_args = ["--diagnostic", args.diagnostic] if args.diagnostic else []
+    motion_args = (["--diagnostic", args.diagnostic] if args.diagnostic else []) + (["--mode", args.mode] if args.mode else [])
     sim_args = ["--no-camera"] if args.no_camera else []
     stop = ShutdownSignal()
     sup = Supervisor(cfg, _passthrough(args), log_dir, echo=args.verbose, with_sensing=not args.no_sensing,
                      motion_args=motion_args, sim_args=sim_args)
     code = 0
+    stack = contextlib.ExitStack()
     try:
         sup.start(lambda line: print(f"hubot up: {line}", flush=True))
         names = ", ".join(c.name for c in sup.children)
         print(f"hubot up: all up ({names}); Zenoh entry {cfg.zenoh.entry}; logs in {log_dir}; Ctrl-C stops", flush=True)
+        if args.events:
+            stack.enter_context(client.print_events(cfg, prefix="hubot up: event "))
         dead = sup.watch(stop.event)
         if dead is not None:
             print(f"hubot up: {dead.describe_failure()}", file=sys.stderr, flush=True)
@@ -45,6 +49,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(f"hubot up: {err}", file=sys.stderr, flush=True)
         code = 1
     finally:
+        stack.close()
         codes = sup.stop()
         print("hubot up: stopped " + ", ".join(f"{n} (exit {c})" for n, c in codes.items()), flush=True)
     return code
@@ -66,6 +71,13 @@ def cmd_estop(args: argparse.Namespace) -> int:
     state = client.estop(config_from(args), args.action)
     print(f"estop={str(state.estop).lower()}")
     return 0 if state.estop == (args.action == "engage") else 1
+
+
+def cmd_events(args: argparse.Namespace) -> int:
+    stop = ShutdownSignal()
+    with client.print_events(config_from(args)):
+        stop.wait()
+    return 0
 
 
 def cmd_status(args: argparse.Namespace) -> int:
@@ -102,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     up = sub.add_parser("up", help="start CAN bridge, motion, sim and sensing; Ctrl-C stops them all")
     add_common_flags(up)
     up.add_argument("--diagnostic", choices=["none", "wave"], help="run a diagnostic motion on the arms")
+    up.add_argument("--mode", choices=["search", "interaction", "imitation", "auto"], help="the motion process's start-up mode")
+    up.add_argument("--events", action="store_true", help="print the motion process's events as they happen")
     up.add_argument("--no-camera", action="store_true", help="sim without camera rendering")
     up.add_argument("--no-sensing", action="store_true", help="do not start the sensing process")
     up.add_argument("--log-dir", help="where each process writes its log (default DATA_DIR/logs)")
@@ -116,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_common_flags(es, can=False)
     es.add_argument("action", choices=["engage", "release"])
     es.set_defaults(func=cmd_estop)
+    ev = sub.add_parser("events", help="print the motion process's events until Ctrl-C")
+    add_common_flags(ev, can=False)
+    ev.set_defaults(func=cmd_events)
     st = sub.add_parser("status", help="liveliness and health of every process")
     add_common_flags(st, can=False)
     st.set_defaults(func=cmd_status)

@@ -66,10 +66,17 @@ def _alive(pid: int) -> bool:
 
 
 def test_hubot_up_then_sigint_stops_every_child(tmp_path):
-    flags = stack_flags(free_port(), free_port(), tmp_path)
-    up = Proc("hubot up", ["-m", "common.cli.hubot", "up", *flags, "--no-camera", "--log-dir", str(tmp_path / "logs")])
+    zport = free_port()
+    flags = stack_flags(zport, free_port(), tmp_path)
+    up = Proc("hubot up", ["-m", "common.cli.hubot", "up", *flags, "--no-camera", "--events",
+                           "--log-dir", str(tmp_path / "logs")])
     try:
         up.wait_line("all up", 120)
+        # --events prints what the motion process announces, here a mode change made by hand.
+        set_mode = subprocess.run([sys.executable, "-m", "common.cli.hubot", "mode", "set", "imitation",
+                                   "--connect", f"tcp/127.0.0.1:{zport}"], capture_output=True, text=True, timeout=60)
+        assert set_mode.returncode == 0, set_mode.stderr
+        up.wait_line("mode_changed previous=auto mode=imitation", 30)
         pids = _pids_in(up.output)
         assert {"canbus", "motion", "sim", "sensing"} <= set(pids), up.output
         assert all(_alive(pid) for pid in pids.values())
