@@ -16,9 +16,9 @@ from common.config import Config
 from motion_cpu import ssga2
 from motion_cpu.learning.encoding import encode_gesture, encoding_length
 from motion_cpu.learning.fsnn import Fsnn
-from motion_cpu.learning.knowledge_base import KnowledgeBase
+from motion_cpu.learning.knowledge_base import KnowledgeBase, NodeMotion
 from motion_cpu.learning.segmentation import Gesture
-from motion_cpu.learning.som import Som
+from motion_cpu.learning.som import Match, Som
 from motion_cpu.learning.targets import image_path_to_targets
 
 log = logging.getLogger(__name__)
@@ -50,9 +50,11 @@ class ImitationLearner:
             self.fsnn.set_weights(fsnn_w)
         self.trials = len(kb.trials())
 
-    def recognise(self, gesture: Gesture):
-        """The SOM's match for a gesture, without learning (interaction mode)."""
-        return self.som.match(encode_gesture(gesture.path_uv, self.fsnn, self.image_size, learn=False))
+    def answer(self, gesture: Gesture) -> tuple[Match, NodeMotion | None]:
+        """Interaction: the SOM's match for a gesture (nothing is learned) and, if it is known, its best motion."""
+        match = self.som.match(encode_gesture(gesture.path_uv, self.fsnn, self.image_size, learn=False))
+        known = bool(self.som.used().any()) and match.quantisation_error <= self.cfg.som.answer_threshold
+        return match, (self.kb.node(match.node) if known else None)
 
     def trial(self, gesture: Gesture, arm: str, start_rad: np.ndarray | None = None) -> TrialResult:
         """Learn from one gesture and plan its reproduction; committed before it returns."""

@@ -20,7 +20,7 @@ from common.joints import JOINTS
 from common.keys import KeySpace
 from common.messages import Event, HandObservation, MotionState, parse_estop, parse_mode
 from common.zenoh_session import Inbox, open_session
-from motion_cpu.behaviour import ImitationBehaviour
+from motion_cpu.behaviour import GestureBehaviour
 from motion_cpu.diagnostics import DIAGNOSTICS
 from motion_cpu.imitation import ImitationLearner
 from motion_cpu.learning.knowledge_base import KnowledgeBase
@@ -36,7 +36,7 @@ NEEDED_PEERS = ("sensing",)
 
 
 class Motion:
-    """The motion process: mode and e-stop keys, state queryable, servo driver, imitative learning."""
+    """The motion process: mode and e-stop keys, state queryable, servo driver, gesture behaviours."""
 
     def __init__(self, cfg: Config, stop: threading.Event, stack: contextlib.ExitStack) -> None:
         self.cfg, self.stop = cfg, stop
@@ -59,11 +59,11 @@ class Motion:
         stack.callback(self.driver.close)
         seg = cfg.segmentation
         learner = ImitationLearner(cfg, self.kb, (seg.image_width_px, seg.image_height_px))
-        self.imitation = ImitationBehaviour(learner, GestureSegmenter(seg), self.player, cfg.motion.imitation_arm,
-                                            active=lambda: self.modes.snapshot()[1] == "imitation" and not self.driver.estop,
-                                            measured=self.driver.measured, emit=self.emit)
-        stack.callback(self.imitation.close)
-        self.inbox.subscribe(self.session, self.keys.sensing_hand, HandObservation.decode, self.imitation.on_hand)
+        self.gestures = GestureBehaviour(learner, GestureSegmenter(seg), self.player, cfg.motion.imitation_arm,
+                                         behaviour=lambda: None if self.driver.estop else self.modes.snapshot()[1],
+                                         measured=self.driver.measured, emit=self.emit)
+        stack.callback(self.gestures.close)
+        self.inbox.subscribe(self.session, self.keys.sensing_hand, HandObservation.decode, self.gestures.on_hand)
         self.inbox.subscribe(self.session, self.keys.motion_mode, parse_mode, self._on_mode, self._on_rejected)
         self.inbox.subscribe(self.session, self.keys.motion_estop, parse_estop, self._on_estop, self._on_rejected)
         self.session.liveliness().declare_subscriber(self.keys.alive_all, self._on_liveliness, history=True)
@@ -122,7 +122,7 @@ class Motion:
                            diagnostic=self.cfg.motion.diagnostic, joints=joints,
                            servos_alive=sum(1 for j in joints.values() if j["alive"]), servos_total=len(JOINTS),
                            peers=peers, rejected_messages=self.inbox.total_rejected,
-                           rejected_frames=self.driver.rejected_frames, learning=self.imitation.summary(),
+                           rejected_frames=self.driver.rejected_frames, learning=self.gestures.summary(),
                            stamp=time.time())
 
     def _on_state_query(self, query: zenoh.Query) -> None:

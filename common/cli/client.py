@@ -115,6 +115,8 @@ def print_events(cfg: Config, prefix: str = "") -> Iterator[None]:
     inbox = Inbox()
     try:
         inbox.subscribe(session, keys.motion_events, Event.decode, lambda e: print(prefix + _format_event(e), flush=True))
+        # A reply from the motion process means it has also seen the subscription declared before.
+        _wait_for_motion(session, keys)
         yield
     finally:
         session.close()

@@ -37,10 +37,10 @@ def cmd_up(args: argparse.Namespace) -> int:
     stack = contextlib.ExitStack()
     try:
         sup.start(lambda line: print(f"hubot up: {line}", flush=True))
-        names = ", ".join(c.name for c in sup.children)
-        print(f"hubot up: all up ({names}); Zenoh entry {cfg.zenoh.entry}; logs in {log_dir}; Ctrl-C stops", flush=True)
         if args.events:
             stack.enter_context(client.print_events(cfg, prefix="hubot up: event "))
+        names = ", ".join(c.name for c in sup.children)
+        print(f"hubot up: all up ({names}); Zenoh entry {cfg.zenoh.entry}; logs in {log_dir}; Ctrl-C stops", flush=True)
         dead = sup.watch(stop.event)
         if dead is not None:
             print(f"hubot up: {dead.describe_failure()}", file=sys.stderr, flush=True)

@@ -1,11 +1,14 @@
 """``hubot up``: start the CAN bridge, motion, sim and sensing as child processes and watch them.
 
 Children run in their own sessions, so a terminal Ctrl-C reaches only the supervisor,
-which forwards exactly one SIGINT to each, waits, and kills what is left.
+which forwards exactly one SIGINT to each, waits, and kills what is left. On Linux each
+child also gets SIGTERM if the supervisor itself dies (``kill -9``), so none is orphaned.
 """
 from __future__ import annotations
 
 import collections
+import ctypes
+import ctypes.util
 import os
 import signal
 import socket
@@ -22,10 +25,18 @@ from common.keys import KeySpace
 from common.zenoh_session import alive_processes, open_session
 
 STOP_TIMEOUT_S = 8.0
+PR_SET_PDEATHSIG = 1
 
 
 class StartupError(HubotError):
     """A child process failed to start or came up broken."""
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM it if the supervisor dies, even by ``kill -9`` (Linux)."""
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 @dataclass
@@ -42,7 +53,8 @@ class Child:
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     start_new_session=True, env=env, text=True, bufsize=1)
+                                     start_new_session=True, env=env, text=True, bufsize=1,
+                                     preexec_fn=_die_with_parent)
         threading.Thread(target=self._pump, args=(echo,), name=f"log-{self.name}", daemon=True).start()
 
     def _pump(self, echo: bool) -> None:

@@ -104,6 +104,10 @@ class SomConfig:
     online_rate: float = 0.2
     #: Quantisation error above which a gesture is new (encodings are unit vectors).
     novelty_threshold: float = 0.45
+    #: Interaction answers a gesture with its nearest node's motion when the quantisation error
+    #: is at most this. Measured in the sim: repetitions of one gesture 0.05-0.5 from their node,
+    #: other shapes ~1.1 (clockwise vs counter-clockwise circles ~0.6, told apart by nearest node).
+    answer_threshold: float = 0.8
     #: Knowledge base file inside the motion data directory.
     knowledge_file: str = "knowledge.db"
 
@@ -116,6 +120,7 @@ class SomConfig:
         f.number(s, "radius", self.radius, lo=0.0)
         f.number(s, "radius_end", self.radius_end, lo=0.0)
         f.number(s, "novelty_threshold", self.novelty_threshold, lo=0.0, lo_open=True, hi=2.0)
+        f.number(s, "answer_threshold", self.answer_threshold, lo=self.novelty_threshold, hi=2.0)
         f.text(s, "knowledge_file", self.knowledge_file)
         if "/" in self.knowledge_file or "\\" in self.knowledge_file:
             f.fail(s, "knowledge_file", self.knowledge_file, "must be a bare file name (it lives in motion.data_dir)")

@@ -158,3 +158,16 @@ def test_first_signal_stops_cleanly_and_a_second_forces_exit():
         assert p.proc.wait(timeout=10) == 130
     finally:
         p.ensure_dead()
+
+
+def test_kill9_of_hubot_up_leaves_no_orphans(tmp_path):
+    up = Proc("hubot up", ["-m", "common.cli.hubot", "up", *stack_flags(free_port(), free_port(), tmp_path),
+                           "--no-camera", "--no-sensing", "--log-dir", str(tmp_path / "logs")])
+    try:
+        up.wait_line("all up", 120)
+        pids = _pids_in(up.output)
+        assert {"canbus", "motion", "sim"} <= set(pids), up.output
+        up.kill9()
+        wait_for(lambda: not any(_alive(pid) for pid in pids.values()), 20, "every child to stop with its supervisor")
+    finally:
+        up.ensure_dead()

@@ -1,49 +1,91 @@
-"""The whole loop in real processes: the sim's person gestures, sensing tracks the glove,
-motion learns each gesture (FSNN, SOM, SSGA-2), stores the trial and plays it on the arm."""
+"""The whole loop in real processes: the sim's person gestures, sensing tracks the glove, motion
+learns each gesture (FSNN, SOM, SSGA-2), stores the trial and plays it on the arm; a restarted
+motion process in interaction mode recognises the gestures from the stored knowledge."""
 from __future__ import annotations
 
 import json
 import threading
+from collections import Counter
 
 import pytest
 
 from common.can import protocol as proto
 from common.joints import BY_NAME, NEUTRAL_POSE_RAD
-from helpers import wait_for
+from helpers import Proc, wait_for
 from motion_cpu.learning.knowledge_base import KnowledgeBase
 from stack import Stack
 
 pytestmark = pytest.mark.slow
 
 
-def test_gestures_become_stored_trials_and_arm_motions(tmp_path):
-    # The person draws circle_cw twice, then circle_ccw twice (the sim's first two gestures).
+class Recorder:
+    """Motion events in order, and which gesture the sim's person showed at each camera frame."""
+
+    def __init__(self, stack: Stack) -> None:
+        self.events: list[dict] = []
+        self.gesture_at: dict[int, str] = {}
+        self.lock = threading.Lock()
+        self.subs = [stack.session.declare_subscriber(stack.keys.motion_events, self._on_event),
+                     stack.session.declare_subscriber(stack.keys.sim_truth, self._on_truth)]
+
+    def _on_event(self, sample) -> None:
+        with self.lock:
+            self.events.append(json.loads(sample.payload.to_bytes()))
+
+    def _on_truth(self, sample) -> None:
+        truth = json.loads(sample.payload.to_bytes())
+        if truth["frame"] >= 0 and truth.get("gesture"):
+            with self.lock:
+                self.gesture_at[truth["frame"]] = truth["gesture"]["name"]
+
+    def of(self, kind: str) -> list[dict]:
+        with self.lock:
+            return [e["detail"] for e in self.events if e["type"] == kind]
+
+    def answers(self, kind: str) -> list[tuple[str, dict]]:
+        """(gesture the person showed, detail) for each ``kind`` event, paired with the gesture event before it."""
+        out, shown = [], None
+        with self.lock:
+            for e in self.events:
+                if e["type"] == "gesture":
+                    first, last = e["detail"]["frames"]
+                    names = Counter(self.gesture_at.get(f) for f in range(first, last + 1)) - Counter({None: 10**9})
+                    shown = names.most_common(1)[0][0] if names else None
+                elif e["type"] == kind:
+                    out.append((shown, e["detail"]))
+        return out
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()
+
+
+def test_gestures_are_learned_stored_played_and_recognised_after_a_restart(tmp_path):
     stack = Stack(tmp_path, motion_args=["--mode", "imitation"], camera=True,
                   extra=["--set", 'sim.gestures=["circle_cw", "circle_ccw"]'])
-    events: list[dict] = []
-    lock = threading.Lock()
-
-    def on_event(sample):
-        with lock:
-            events.append(json.loads(sample.payload.to_bytes()))
-    sub = stack.session.declare_subscriber(stack.keys.motion_events, on_event)
-
-    def of(kind):
-        with lock:
-            return [e["detail"] for e in events if e["type"] == kind]
+    rec = Recorder(stack)
     try:
-        wait_for(lambda: len(of("trial")) >= 2, 120, "two trials", step_s=0.2)
-        wait_for(lambda: len(of("reproduced")) >= 1, 60, "a trial played on the arm", step_s=0.2)
+        wait_for(lambda: len(rec.of("trial")) >= 2, 120, "two learning trials", step_s=0.2)
+        learned = dict(rec.answers("trial")[:2])  # gesture name -> trial detail
+        assert set(learned) == {"circle_cw", "circle_ccw"}, learned
+        # A motion process started afresh knows only what the knowledge base kept.
+        assert stack.procs["motion"].interrupt() == 0
+        stack.procs["motion"] = Proc("motion", ["-m", "motion_cpu.main", *stack.flags, "--mode", "interaction"])
+        stack.procs["motion"].wait_line("hubot-motion: up", 30)
+        wait_for(lambda: len(rec.of("answered")) >= 2, 120, "two gestures answered in interaction", step_s=0.2)
         state = stack.state("motion")
     finally:
-        sub.undeclare()
+        rec.close()
         codes = stack.close()
     assert all(c == 0 for c in codes.values()), codes
-    first, second = of("trial")[:2]
-    assert first["new"] and second["new"] and first["node"] != second["node"], (first, second)
-    assert first["mean_error_mm"] < 10.0 and second["mean_error_mm"] < 10.0
-    assert state["learning"]["trials"] >= 2 and state["learning"]["nodes_used"] >= 2
-    # The arm really moved away from its neutral pose while reproducing.
+    cw, ccw = learned["circle_cw"], learned["circle_ccw"]
+    assert cw["new"] and ccw["new"] and cw["node"] != ccw["node"]
+    assert cw["mean_error_mm"] < 10.0 and ccw["mean_error_mm"] < 10.0
+    recognised = rec.answers("recognised")
+    assert len(recognised) >= 2 and all(learned[shown]["node"] == d["node"] for shown, d in recognised), recognised
+    assert rec.of("unknown_gesture") == []
+    assert state["mode"] == "interaction" and state["learning"]["trials"] == len(rec.of("trial"))
+    # The arm really moved away from its neutral pose while reproducing and answering.
     pitch = BY_NAME["r_shoulder_pitch"].node_id
     commanded = [f.position_rad for _, f in stack.monitor.decoded()
                  if isinstance(f, proto.JointCommandFrame) and f.node_id == pitch]
@@ -51,6 +93,5 @@ def test_gestures_become_stored_trials_and_arm_motions(tmp_path):
     # Every trial the process announced is in the knowledge base, one committed transaction each.
     with KnowledgeBase(tmp_path) as kb:
         trials = kb.trials()
-        assert [t.id for t in trials][:2] == [first["trial"], second["trial"]]
-        assert {t.node for t in trials[:2]} == {first["node"], second["node"]}
-        assert kb.node(first["node"]) is not None and kb.array("som_weights") is not None
+        assert [t.id for t in trials] == [d["trial"] for d in rec.of("trial")]
+        assert kb.node(cw["node"]) is not None and kb.node(ccw["node"]) is not None
