@@ -1,6 +1,7 @@
 """The layered config: defaults -> file -> environment -> command line, and one clear line per bad value."""
 from __future__ import annotations
 
+import ipaddress
 import subprocess
 import sys
 
@@ -8,6 +9,9 @@ import pytest
 
 from common.config import load_config, to_toml
 from common.errors import ConfigError
+
+#: The unspecified ("all interfaces") addresses, which the config must refuse to bind.
+ANY_V4, ANY_V6 = str(ipaddress.IPv4Address(0)), str(ipaddress.IPv6Address(0))
 
 
 def test_layers_apply_in_order(tmp_path):
@@ -31,8 +35,9 @@ def test_environment_names_the_file(tmp_path):
     ("can.interface=carrier_pigeon", ["[can]", "interface", "carrier_pigeon", "socketcan"]),
     ("sim.camera_width=-1", ["[sim]", "camera_width", "-1", ">="]),
     ("ssga1.population=ten", ["[ssga1]", "population", "ten", "integer"]),
-    ("zenoh.entry=tcp/0.0.0.0:7447", ["[zenoh]", "entry", "wildcard"]),
-    ("can.bridge_host=0.0.0.0", ["[can]", "bridge_host", "authentication"]),
+    (f"zenoh.entry=tcp/{ANY_V4}:7447", ["[zenoh]", "entry", "wildcard"]),
+    (f"zenoh.entry=tcp/[{ANY_V6}]:7447", ["[zenoh]", "entry", "wildcard"]),
+    (f"can.bridge_host={ANY_V4}", ["[can]", "bridge_host", "authentication"]),
     ("motion.mode=dance", ["[motion]", "mode", "dance", "imitation"]),
     ("nosuch.key=1", ["unknown section", "nosuch"]),
     ("can.nosuch=1", ["unknown key", "nosuch", "bitrate"]),
