@@ -4,7 +4,7 @@ from __future__ import annotations
 import contextlib
 import json
 import time
-from typing import Iterator
+from typing import Callable, Iterator
 
 import zenoh
 
@@ -34,43 +34,37 @@ def _wait_for_motion(session: zenoh.Session, keys: KeySpace, deadline_s: float =
     raise NotRunning("hubot-motion is not reachable at the entry endpoint (no liveliness token)")
 
 
-def set_mode(cfg: Config, word: str, deadline_s: float = 3.0) -> MotionState:
-    """Put the mode word, then confirm it through the state queryable (a dropped put exits 0 silently)."""
-    mode = parse_mode(word)
+def _put_and_confirm(cfg: Config, key_of: Callable[[KeySpace], str], word: str,
+                     took: Callable[[MotionState], bool], what: str, deadline_s: float) -> MotionState:
+    """Put a word, then poll the state queryable until ``took`` (a refused or dropped put exits 0 silently)."""
     keys = KeySpace(cfg.zenoh.prefix)
     session = open_session(cfg.zenoh)
     try:
         _wait_for_motion(session, keys)
-        session.put(keys.motion_mode, mode, congestion_control=zenoh.CongestionControl.BLOCK)
+        session.put(key_of(keys), word, congestion_control=zenoh.CongestionControl.BLOCK)
         end = time.monotonic() + deadline_s
         while True:
             state = _motion_state(session, keys)
-            if state.mode == mode or time.monotonic() > end:
-                break
+            if took(state):
+                return state
+            if time.monotonic() > end:
+                raise HubotError(f"{what} was sent but the state does not show it within {deadline_s} s")
             time.sleep(0.05)
-        if state.mode != mode:
-            raise HubotError(f"mode put was sent but the state still says {state.mode!r}")
-        return state
     finally:
         session.close()
+
+
+def set_mode(cfg: Config, word: str, deadline_s: float = 3.0) -> MotionState:
+    """Put the mode word and confirm it through the state queryable."""
+    mode = parse_mode(word)
+    return _put_and_confirm(cfg, lambda k: k.motion_mode, mode, lambda s: s.mode == mode, f"mode {mode}", deadline_s)
 
 
 def estop(cfg: Config, word: str, deadline_s: float = 3.0) -> MotionState:
     """Engage or release the latched e-stop and confirm it in the state."""
     action = parse_estop(word)
-    keys = KeySpace(cfg.zenoh.prefix)
-    session = open_session(cfg.zenoh)
-    try:
-        _wait_for_motion(session, keys)
-        session.put(keys.motion_estop, action, congestion_control=zenoh.CongestionControl.BLOCK)
-        end = time.monotonic() + deadline_s
-        while True:
-            state = _motion_state(session, keys)
-            if state.estop == (action == "engage") or time.monotonic() > end:
-                return state
-            time.sleep(0.05)
-    finally:
-        session.close()
+    return _put_and_confirm(cfg, lambda k: k.motion_estop, action, lambda s: s.estop == (action == "engage"),
+                            f"e-stop {action}", deadline_s)
 
 
 def get_state(cfg: Config) -> MotionState:

@@ -70,7 +70,7 @@ def cmd_mode(args: argparse.Namespace) -> int:
 def cmd_estop(args: argparse.Namespace) -> int:
     state = client.estop(config_from(args), args.action)
     print(f"estop={str(state.estop).lower()}")
-    return 0 if state.estop == (args.action == "engage") else 1
+    return 0
 
 
 def cmd_events(args: argparse.Namespace) -> int:

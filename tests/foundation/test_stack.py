@@ -162,6 +162,12 @@ def test_hubot_cli_sets_and_reads_the_mode_and_reports_status(stack):
     assert "motion   alive" in status.stdout and "sim      alive" in status.stdout
     assert "sensing  DOWN" in status.stdout and status.returncode == 1  # this stack runs no sensing process
     assert f"servos {len(JOINTS)}/{len(JOINTS)} alive" in status.stdout
+    engaged = hubot_cli(stack, "estop", "engage")
+    assert engaged.returncode == 0 and engaged.stdout.strip() == "estop=true", engaged.stderr
+    wait_for(lambda: stack.state("sim")["estop"], 20, "the servos to latch")
+    released = hubot_cli(stack, "estop", "release")
+    assert released.returncode == 0 and released.stdout.strip() == "estop=false", released.stderr
+    wait_for(lambda: not stack.state("sim")["estop"], 20, "the servos to release")
 
 
 def test_hubot_cli_without_a_robot_says_so():
