@@ -33,6 +33,8 @@ class ServoNode:
     last_command_s: float | None = None
     watchdog_hold: bool = True  # no command yet: hold where we are
     clamped: bool = False
+    #: Time from the last command to the hold, on the servo's own clock (s), at the last trip.
+    hold_after_s: float | None = None
     commands: int = 0
     state_counter: int = 0
     hb_counter: int = 0
@@ -127,6 +129,7 @@ class ServoBank:
                 if (not node.watchdog_hold and node.last_command_s is not None
                         and now_s - node.last_command_s > self.watchdog_timeout_s):
                     node.watchdog_hold = True
+                    node.hold_after_s = now_s - node.last_command_s
                     node.target_rad = float(measured_rad[i])
                     self.changed.add(nid)
 
@@ -172,5 +175,7 @@ class ServoBank:
         with self._lock:
             return {j.name: {"node": j.node_id, "target_rad": round(self.nodes[j.node_id].target_rad, 4),
                              "watchdog_hold": self.nodes[j.node_id].watchdog_hold,
-                             "clamped": self.nodes[j.node_id].clamped, "commands": self.nodes[j.node_id].commands}
+                             "clamped": self.nodes[j.node_id].clamped, "commands": self.nodes[j.node_id].commands,
+                             "hold_after_ms": None if self.nodes[j.node_id].hold_after_s is None
+                             else round(self.nodes[j.node_id].hold_after_s * 1000, 1)}
                     for j in JOINTS}

@@ -48,6 +48,7 @@ def test_watchdog_holds_the_measured_position_when_commands_stop(bank):
     assert not bank.nodes[nid].watchdog_hold
     bank.tick(TIMEOUT_S * 1.1, measured)
     assert bank.nodes[nid].watchdog_hold
+    assert bank.nodes[nid].hold_after_s == pytest.approx(TIMEOUT_S * 1.1)  # measured on the servo's clock
     assert targets(bank)[IDX["r_shoulder_pitch"]] == pytest.approx(0.7)  # holds where it is, not where it was going
     assert nid in bank.take_changed()
     frames = [proto.decode(m) for m in bank.state_frames(measured, np.zeros(len(JOINTS)))]
