@@ -145,7 +145,7 @@ class Sim:
                 self._send(self.bank.heartbeat_frames())
             if camera_every.due(now) and self.world is not None:
                 self._publish_camera()
-            if truth_every.due(now):
+            if truth_every.due(now) and self.world is None:  # with a camera, truth goes out per frame
                 self._publish_truth(pos)
             next_step += dt
             delay = next_step - time.monotonic()

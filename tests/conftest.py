@@ -25,6 +25,14 @@ def pytest_collection_modifyitems(config, items):
 
 
 @pytest.fixture(autouse=True)
+def hermetic_environment(monkeypatch):
+    """A user's HUBOT_* variables (config file, overrides) must not change what the tests run."""
+    for name in list(os.environ):
+        if name.startswith("HUBOT_"):
+            monkeypatch.delenv(name)
+
+
+@pytest.fixture(autouse=True)
 def no_leaked_children():
     """Fail a test that leaves a child process running."""
     before = set(children_of(os.getpid()))

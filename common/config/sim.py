@@ -11,6 +11,7 @@ class SimConfig:
     """Physics stepping, truth publishing, the head camera and the scene of the simulation."""
 
     physics_rate_hz: float = 240.0
+    #: Truth publication rate when the camera is off (with the camera: one truth per frame).
     truth_rate_hz: float = 30.0
     camera_rate_hz: float = 30.0
     camera_width: int = 160
