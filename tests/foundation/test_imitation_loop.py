@@ -65,9 +65,11 @@ def test_gestures_are_learned_stored_played_and_recognised_after_a_restart(tmp_p
                   extra=["--set", 'sim.gestures=["circle_cw", "circle_ccw"]'])
     rec = Recorder(stack)
     try:
-        wait_for(lambda: len(rec.of("trial")) >= 2, 120, "two learning trials", step_s=0.2)
-        learned = dict(rec.answers("trial")[:2])  # gesture name -> trial detail
-        assert set(learned) == {"circle_cw", "circle_ccw"}, learned
+        wait_for(lambda: {name for name, _ in rec.answers("trial")} >= {"circle_cw", "circle_ccw"}, 120,
+                 "a learning trial of each gesture", step_s=0.2)
+        learned: dict[str, list[dict]] = {}  # gesture name -> its trials (one gesture may take two nodes)
+        for name, detail in rec.answers("trial"):
+            learned.setdefault(name, []).append(detail)
         # A motion process started afresh knows only what the knowledge base kept.
         assert stack.procs["motion"].interrupt() == 0
         stack.procs["motion"] = Proc("motion", ["-m", "motion_cpu.main", *stack.flags, "--mode", "interaction"])
@@ -78,11 +80,12 @@ def test_gestures_are_learned_stored_played_and_recognised_after_a_restart(tmp_p
         rec.close()
         codes = stack.close()
     assert all(c == 0 for c in codes.values()), codes
-    cw, ccw = learned["circle_cw"], learned["circle_ccw"]
-    assert cw["new"] and ccw["new"] and cw["node"] != ccw["node"]
-    assert cw["mean_error_mm"] < 10.0 and ccw["mean_error_mm"] < 10.0
+    nodes = {name: {d["node"] for d in trials} for name, trials in learned.items()}
+    assert learned["circle_cw"][0]["new"] and learned["circle_ccw"][0]["new"]
+    assert not nodes["circle_cw"] & nodes["circle_ccw"], nodes  # the two directions never share a node
+    assert all(d["mean_error_mm"] < 10.0 for trials in learned.values() for d in trials)
     recognised = rec.answers("recognised")
-    assert len(recognised) >= 2 and all(learned[shown]["node"] == d["node"] for shown, d in recognised), recognised
+    assert len(recognised) >= 2 and all(d["node"] in nodes.get(shown, set()) for shown, d in recognised), (recognised, nodes)
     assert rec.of("unknown_gesture") == []
     assert state["mode"] == "interaction" and state["learning"]["trials"] == len(rec.of("trial"))
     # The arm really moved away from its neutral pose while reproducing and answering.
@@ -94,4 +97,4 @@ def test_gestures_are_learned_stored_played_and_recognised_after_a_restart(tmp_p
     with KnowledgeBase(tmp_path) as kb:
         trials = kb.trials()
         assert [t.id for t in trials] == [d["trial"] for d in rec.of("trial")]
-        assert kb.node(cw["node"]) is not None and kb.node(ccw["node"]) is not None
+        assert all(kb.node(n) is not None for ns in nodes.values() for n in ns)
