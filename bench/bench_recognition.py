@@ -8,7 +8,6 @@ pixel noise; start phase random with ``--start-phase``). Prints a table and writ
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -24,6 +23,7 @@ from motion_cpu.learning.encoding import encode_gesture  # noqa: E402
 from motion_cpu.learning.fsnn import Fsnn  # noqa: E402
 from motion_cpu.learning.som import Som  # noqa: E402
 from motion_cpu.learning.synthetic import gesture_dataset, node_agreement  # noqa: E402
+from bench.report import write_json  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "recognition.json"
 
@@ -93,9 +93,7 @@ def main(argv: list[str] | None = None) -> dict:
         print("    $P per class (data set 0): " + ", ".join(f"{k} {v:.1f}" for k, v in dollars[0]["per_class"].items()))
     print("agreement: share of gestures on their class's most common node (SOM) or correctly named ($P);")
     print("distinct: data sets where the 7 classes took 7 different nodes; held-out: a fresh data set, SOM frozen")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=1), encoding="utf-8")
-    print(f"wrote {args.out}")
+    write_json(args.out, out)
     return out
 
 

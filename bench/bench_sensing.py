@@ -10,7 +10,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -25,6 +24,7 @@ from sensing_cpu.baseline import BlobCentroid  # noqa: E402
 from sensing_cpu.evaluation import GloveScore  # noqa: E402
 from sensing_cpu.pipeline import SensingPipeline  # noqa: E402
 from sim.frames import render_sequence  # noqa: E402
+from bench.report import write_json  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "sensing.json"
 SIZES = [(160, 120), (320, 240), (640, 480)]
@@ -86,9 +86,7 @@ def main(argv: list[str] | None = None) -> int:
             s = r[tracker]
             print(f"{name:>14} {tracker:>9} | {s['median_px']:9.2f} {s['p95_px']:8.2f} "
                   f"{s['found_rate']:9.3f} {s['silent_rate']:10.3f}")
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(out, indent=2, default=lambda x: None if not np.isfinite(x) else x))
-    print(f"\nwrote {RESULTS}")
+    write_json(RESULTS, out)
     return 0
 
 

@@ -7,7 +7,6 @@ node), respect the joint limits and get the same evaluation budget of eq. (7).
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time
@@ -24,6 +23,7 @@ from common.joints import arm_limits  # noqa: E402
 from motion_cpu.learning.fitness import TrajectoryFitness  # noqa: E402
 from motion_cpu.learning.targets import reachable_path  # noqa: E402
 from motion_cpu.ssga2 import neutral_trajectory, plan  # noqa: E402
+from bench.report import write_json  # noqa: E402
 
 ARM = "right"
 RESULTS = ROOT / "bench" / "results" / "ssga2.json"
@@ -118,9 +118,7 @@ def main(argv: list[str] | None = None) -> dict:
               f"{r['error_mm_mean']:>11.3f} {r['error_mm_max']:>10.3f} {r['time_ms_median']:>8.1f}")
     out = {"problems": problems, "m": m, "eta": eta, "arm": ARM, "python": platform.python_version(),
            "machine": platform.machine(), "rows": rows}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=1), encoding="utf-8")
-    print(f"wrote {args.out}")
+    write_json(args.out, out)
     return out
 
 

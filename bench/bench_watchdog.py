@@ -8,7 +8,6 @@ clock saw it (last command received to hold). Run: ``python bench/bench_watchdog
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import tempfile
@@ -23,6 +22,7 @@ from common.joints import JOINTS  # noqa: E402
 from helpers import wait_for  # noqa: E402
 from stack import Stack  # noqa: E402
 from test_failures import hold_latencies  # noqa: E402
+from bench.report import write_json  # noqa: E402
 
 
 def one_round(tmp: Path) -> tuple[list[float], dict[str, float]]:
@@ -82,9 +82,7 @@ def main() -> int:
     for k, v in fps.items():
         print(f"| {k} rate | {v:.0f} /s |")
     print(f"| total | {total:.0f} frames/s = {load:.1%} of a 1 Mbit/s bus (worst-case 135-bit frames) |")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=2))
-    print(f"\nwrote {args.out}")
+    write_json(args.out, result)
     return 0
 
 

@@ -9,7 +9,6 @@ Run: ``python bench/bench_zenoh.py [--rounds N]``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import socket
@@ -27,6 +26,7 @@ sys.path.insert(0, str(REPO))
 
 from common.config import load_config  # noqa: E402
 from common.zenoh_session import open_session  # noqa: E402
+from bench.report import write_json  # noqa: E402
 
 PEER = """
 import sys, time
@@ -124,9 +124,7 @@ def main() -> int:
              "reconnect_ms": "entry reopened -> peer back"}
     for k, v in summary.items():
         print(f"| {names[k]} | {v['median']:.0f} ms | {v['max']:.0f} ms |")
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(summary, indent=2))
-    print(f"\nwrote {args.out}")
+    write_json(args.out, summary)
     return 0
 
 
