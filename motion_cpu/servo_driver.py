@@ -81,10 +81,6 @@ class ServoDriver:
             if t.is_alive():
                 t.join(timeout=2.0)
 
-    def set_source(self, source: TrajectorySource) -> None:
-        with self._lock:
-            self._source = source
-
     # -- e-stop ---------------------------------------------------------------------------------
     def engage_estop(self) -> None:
         """Latch the e-stop: stop streaming commands and tell every servo at once."""

@@ -58,7 +58,6 @@ class ServoBank:
                                            NEUTRAL_POSE_RAD[j.name], j.max_velocity_rad_s) for j in JOINTS}
         self.order = [j.node_id for j in JOINTS]
         self.estop = False
-        self.estop_counter = 0
         self.counters = BankCounters()
         self._lock = threading.Lock()
         self._measured = np.array([NEUTRAL_POSE_RAD[j.name] for j in JOINTS])
