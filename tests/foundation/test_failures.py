@@ -37,17 +37,15 @@ def test_kill9_of_motion_makes_every_servo_hold(tmp_path):
         wait_for(lambda: len({f.node_id for _, f in stack.monitor.decoded() if isinstance(f, proto.JointCommandFrame)})
                  == len(JOINTS), 30, "commands for every joint on the bus")
         stack.procs["motion"].kill9()
-        wait_for(lambda: len(hold_latencies(stack.monitor.decoded())) == len(JOINTS), 10,
-                 f"every servo to report a hold (so far: {hold_latencies(stack.monitor.decoded())})")
+        wait_for(lambda: len(hold_latencies(stack.monitor.decoded())) == len(JOINTS), 10, "every servo to report a hold")
         lat = hold_latencies(stack.monitor.decoded())
         worst_ms = max(lat.values()) * 1000
         print(f"\nwatchdog hold after kill -9: worst {worst_ms:.1f} ms, "
               f"median {sorted(lat.values())[len(lat) // 2] * 1000:.1f} ms (timeout {stack.cfg.can.watchdog_timeout_ms} ms)")
-        # A hold cannot come long before the timeout has run out (a flag raised early would be a bug);
-        # the margin is for the monitor's own delivery jitter on a loaded machine.
-        assert min(lat.values()) * 1000 >= stack.cfg.can.watchdog_timeout_ms * 0.5
         sim = stack.state("sim")
         assert all(s["watchdog_hold"] for s in sim["servos"].values())
+        # On the servos' own clock a hold never comes before the timeout has run out.
+        assert all(s["hold_after_ms"] >= stack.cfg.can.watchdog_timeout_ms for s in sim["servos"].values()), sim["servos"]
     finally:
         codes = stack.close()
     assert codes["sim"] == 0 and codes["canbus"] == 0
