@@ -123,7 +123,9 @@ class Sim:
         state_every = Every(self.cfg.can.state_rate_hz, t0)
         hb_every = Every(self.cfg.can.heartbeat_rate_hz, t0)
         truth_every = Every(self.cfg.sim.truth_rate_hz, t0)
-        camera_every = Every(self.cfg.sim.camera_rate_hz, t0)
+        # The camera is part of the simulated world: it runs on sim time, so a sim that falls
+        # behind real time shows the world at its own pace instead of slowing it down on screen.
+        camera_every = Every(self.cfg.sim.camera_rate_hz, 0.0)
         next_step = t0
         log.info("simulation running at %.0f Hz", self.cfg.sim.physics_rate_hz)
         while not self.stop.is_set():
@@ -143,7 +145,7 @@ class Sim:
                 self._send(self.bank.state_frames(pos, vel))
             if hb_every.due(now):
                 self._send(self.bank.heartbeat_frames())
-            if camera_every.due(now) and self.world is not None:
+            if self.world is not None and camera_every.due(self.sim_time_s):
                 self._publish_camera()
             if truth_every.due(now) and self.world is None:  # with a camera, truth goes out per frame
                 self._publish_truth(pos)
@@ -161,7 +163,7 @@ class Sim:
         self.camera_frames += 1
         frame_no = self.camera_frames - 1
         self.last_truth = dict(scene_truth, frame=frame_no)
-        self.camera_pub.put(CameraFrame(frame=frame_no, stamp=time.time(), image=image).encode())
+        self.camera_pub.put(CameraFrame(frame=frame_no, stamp=self.sim_time_s, image=image).encode())
         # Truth for exactly this frame, so sensing can be checked frame by frame.
         self._publish_truth(None)
 

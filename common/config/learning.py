@@ -26,6 +26,8 @@ class SegmentationConfig:
     min_extent_px: float = 15.0
     #: A gesture is cut (and emitted) when it grows longer than this (s).
     max_duration_s: float = 10.0
+    #: Time going back by at least this much (s) means the camera source restarted: start afresh.
+    restart_jump_s: float = 1.0
     #: Image size the pixel coordinates refer to.
     image_width_px: int = 160
     image_height_px: int = 120
@@ -40,6 +42,7 @@ class SegmentationConfig:
         f.number(s, "max_duration_s", self.max_duration_s, lo=0.1, hi=600.0)
         if self.max_duration_s <= self.min_duration_s:
             f.fail(s, "max_duration_s", self.max_duration_s, f"must be > min_duration_s ({self.min_duration_s})")
+        f.number(s, "restart_jump_s", self.restart_jump_s, lo=0.0, lo_open=True, hi=3600.0)
         f.number(s, "image_width_px", self.image_width_px, lo=8, hi=10000, integer=True)
         f.number(s, "image_height_px", self.image_height_px, lo=8, hi=10000, integer=True)
 

@@ -1,7 +1,8 @@
 """Camera frames on hubot/sim/camera: a 24-byte little-endian header, then RGB pixels row by row.
 
 Header: magic ``b"HBCF"``, version u8 (1), channels u8 (3), reserved u16, width u16,
-height u16, frame u32, stamp f64 (seconds, sender's wall clock).
+height u16, frame u32, stamp f64 (capture time in seconds on the source's clock: sim time
+for the simulation's camera, the wall clock or the video's own time for real sources).
 """
 from __future__ import annotations
 

@@ -49,6 +49,7 @@ class SegmenterStats:
     too_short: int = 0
     too_small: int = 0
     out_of_order: int = 0
+    restarts: int = 0
 
 
 class GestureSegmenter:
@@ -81,8 +82,13 @@ class GestureSegmenter:
         """Take one observation; return the gesture that it ends, if any."""
         cfg = self.config
         if self._last_t is not None and obs.timestamp_s <= self._last_t:
-            self.stats.out_of_order += 1
-            return None
+            if self._last_t - obs.timestamp_s < cfg.restart_jump_s:
+                self.stats.out_of_order += 1
+                return None
+            # Time jumped far back: the source restarted (a new sim, a replayed file): a new stream.
+            self.stats.restarts += 1
+            self._samples, self._last_motion_s = [], None
+            self._recent.clear()
         self._last_t = obs.timestamp_s
         if not obs.found or not (np.isfinite(obs.u) and np.isfinite(obs.v)):
             self._recent.clear()

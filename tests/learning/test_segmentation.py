@@ -88,3 +88,19 @@ def test_out_of_order_observation_is_ignored():
     assert seg.feed(HandObservation(2, 1.0, True, 10, 10)) is None
     assert seg.feed(HandObservation(1, 0.5, True, 90, 10)) is None
     assert seg.stats.out_of_order == 1
+
+
+def test_a_restarted_source_starts_a_new_stream():
+    """Time jumping far back (a restarted sim or file) drops the partial gesture and segments on."""
+    paths, _ = gesture_dataset(1, seed=4)
+    s = Stream(GestureSegmenter())
+    s.rest(paths[0][0], 1.0)
+    for uv in paths[0][: len(paths[0]) // 2]:  # half a gesture, then the source restarts at t = 0
+        s.feed(uv)
+    s.frame = 0
+    s.rest(paths[1][0], 1.0)
+    for uv in paths[1]:
+        s.feed(uv)
+    s.rest(paths[1][-1], 1.0)
+    assert s.seg.stats.restarts == 1 and s.seg.stats.out_of_order == 0
+    assert len(s.gestures) == 1 and s.gestures[0].first_frame >= 1
