@@ -22,7 +22,7 @@ from common.config.learning import FsnnConfig, SomConfig  # noqa: E402
 from motion_cpu.learning.encoding import encode_gesture  # noqa: E402
 from motion_cpu.learning.fsnn import Fsnn  # noqa: E402
 from motion_cpu.learning.som import Som  # noqa: E402
-from motion_cpu.learning.synthetic import gesture_dataset, node_agreement  # noqa: E402
+from evaluation.synthetic_gestures import gesture_dataset, node_agreement  # noqa: E402
 from bench.report import write_json  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "recognition.json"

@@ -20,8 +20,8 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from common.config import load_config  # noqa: E402
 from common.messages import CameraFrame  # noqa: E402
-from sensing_cpu.baseline import BlobCentroid  # noqa: E402
-from sensing_cpu.evaluation import GloveScore  # noqa: E402
+from evaluation.baseline_tracker import BlobCentroid  # noqa: E402
+from evaluation.tracking import GloveScore  # noqa: E402
 from sensing_cpu.pipeline import SensingPipeline  # noqa: E402
 from sim.frames import render_sequence  # noqa: E402
 from bench.report import write_json  # noqa: E402

@@ -20,9 +20,9 @@ if str(ROOT) not in sys.path:
 
 from common.config.learning import Ssga2Config  # noqa: E402
 from common.joints import arm_limits  # noqa: E402
-from motion_cpu.learning.fitness import TrajectoryFitness  # noqa: E402
-from motion_cpu.learning.targets import reachable_path  # noqa: E402
-from motion_cpu.ssga2 import neutral_trajectory, plan  # noqa: E402
+from motion_cpu.planning.fitness import TrajectoryFitness  # noqa: E402
+from motion_cpu.planning.targets import reachable_path  # noqa: E402
+from motion_cpu.planning.ssga2 import neutral_trajectory, plan  # noqa: E402
 from bench.report import write_json  # noqa: E402
 
 ARM = "right"

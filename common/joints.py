@@ -19,7 +19,10 @@ class Joint:
     lower_rad: float
     upper_rad: float
     max_velocity_rad_s: float
-    group: str  # "head", "right_arm", "left_arm", "right_gripper", "left_gripper"
+    group: str  # "head", "right_arm", "left_arm", "right_gripper", "left_gripper", "base"
+    #: The trajectory generator keeps every command within these (rad/s^2, rad/s^3).
+    max_acceleration_rad_s2: float = 8.0
+    max_jerk_rad_s3: float = 60.0
 
     def clamp(self, position_rad: float) -> float:
         """Clamp a position to the joint's limits (NaN is the caller's to reject)."""
@@ -39,6 +42,13 @@ JOINTS: tuple[Joint, ...] = (
     Joint("l_upper_arm_yaw", 10, -1.50, 1.50, 3.0, "left_arm"),
     Joint("l_elbow", 11, 0.00, 2.40, 3.0, "left_arm"),
     Joint("l_gripper", 12, 0.00, 0.80, 2.0, "left_gripper"),
+)
+
+#: The two drive wheels of the base: velocity-commanded (rad/s of the wheel), no position limits.
+#: ``lower_rad``/``upper_rad`` hold the wheel's velocity range here.
+WHEELS: tuple[Joint, ...] = (
+    Joint("r_wheel", 13, -6.0, 6.0, 6.0, "base", max_acceleration_rad_s2=6.0, max_jerk_rad_s3=40.0),
+    Joint("l_wheel", 14, -6.0, 6.0, 6.0, "base", max_acceleration_rad_s2=6.0, max_jerk_rad_s3=40.0),
 )
 
 BY_NAME: dict[str, Joint] = {j.name: j for j in JOINTS}

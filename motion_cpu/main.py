@@ -18,16 +18,17 @@ from common.can.bus import open_bus
 from common.errors import MessageError
 from common.joints import JOINTS
 from common.keys import KeySpace
-from common.messages import Event, HandObservation, MotionState, parse_estop, parse_mode
+from common.modes import MODE_WORDS
+from common.messages import Event, HandSample, MotionState, parse_estop, parse_mode
 from common.zenoh_session import Inbox, open_session
-from motion_cpu.behaviour import GestureBehaviour
+from motion_cpu.behaviour.gestures import GestureBehaviour
 from motion_cpu.diagnostics import DIAGNOSTICS
-from motion_cpu.imitation import ImitationLearner
+from motion_cpu.learning.learner import ImitationLearner
 from motion_cpu.learning.knowledge_base import KnowledgeBase
-from motion_cpu.learning.segmentation import GestureSegmenter
+from motion_cpu.behaviour.segmentation import GestureSegmenter
 from motion_cpu.playback import Player
 from motion_cpu.mode import ModeState
-from motion_cpu.servo_driver import ServoDriver
+from motion_cpu.actuation.servo_driver import ServoDriver
 
 log = logging.getLogger("hubot.motion")
 
@@ -63,7 +64,7 @@ class Motion:
                                          behaviour=lambda: None if self.driver.estop else self.modes.snapshot()[1],
                                          measured=self.driver.measured, emit=self.emit)
         stack.callback(self.gestures.close)
-        self.inbox.subscribe(self.session, self.keys.sensing_hand, HandObservation.decode, self.gestures.on_hand)
+        self.inbox.subscribe(self.session, self.keys.sensing_hand, HandSample.decode, self.gestures.on_hand)
         self.inbox.subscribe(self.session, self.keys.motion_mode, parse_mode, self._on_mode, self._on_rejected)
         self.inbox.subscribe(self.session, self.keys.motion_estop, parse_estop, self._on_estop, self._on_rejected)
         self.session.liveliness().declare_subscriber(self.keys.alive_all, self._on_liveliness, history=True)
@@ -140,7 +141,7 @@ class Motion:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hubot-motion", description=__doc__)
     add_common_flags(parser)
-    parser.add_argument("--mode", choices=["search", "interaction", "imitation", "auto"], help="start-up mode (motion.mode)")
+    parser.add_argument("--mode", choices=MODE_WORDS, help="start-up mode (motion.mode)")
     parser.add_argument("--diagnostic", choices=sorted(DIAGNOSTICS), help="run a diagnostic motion (motion.diagnostic)")
     args = parser.parse_args(argv)
     cfg = load_or_die(args, [f'motion.{k}="{getattr(args, k)}"' for k in ("mode", "diagnostic") if getattr(args, k)])

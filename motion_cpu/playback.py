@@ -11,7 +11,7 @@ import threading
 import numpy as np
 
 from common.joints import ARM_JOINTS
-from motion_cpu.servo_driver import TrajectorySource
+from motion_cpu.actuation.servo_driver import TrajectorySource
 
 APPROACH_S = 1.0
 RETURN_S = 1.0

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from common.config.perception import SensingConfig, Ssga1Config
-from common.messages import CameraFrame, HandObservation, HumanObservation
+from common.messages import CameraFrame, HandSample, HumanObservation
 from sensing_cpu.hand_tracker import HandResult, HandTracker
 from sensing_cpu.human_search import HumanSearch, Person
 
@@ -15,7 +15,7 @@ from sensing_cpu.human_search import HumanSearch, Person
 @dataclass
 class FrameResult:
     human: HumanObservation
-    hand: HandObservation
+    hand: HandSample
     stage_ms: dict[str, float] = field(default_factory=dict)
     person: Person | None = None
     tracked: HandResult | None = None
@@ -45,7 +45,7 @@ class SensingPipeline:
         human = HumanObservation(frame=frame.frame, stamp=frame.stamp, detected=person is not None,
                                  bbox=person.bbox if person else None,
                                  centroid=person.centroid if person else None)
-        hand = HandObservation(frame=frame.frame, stamp=frame.stamp, found=tracked.found,
+        hand = HandSample(frame=frame.frame, stamp=frame.stamp, found=tracked.found,
                                u=round(tracked.u, 3) if tracked.found else None,
                                v=round(tracked.v, 3) if tracked.found else None,
                                score=round(float(tracked.score), 4), width=w, height=h)

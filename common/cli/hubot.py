@@ -11,6 +11,7 @@ from common.cli.flags import add_common_flags, config_from, die, overrides_from
 from common.config import to_toml
 from common.errors import HubotError
 from common.lifecycle import ShutdownSignal, setup_logging
+from common.modes import MODE_WORDS
 
 
 def _passthrough(args: argparse.Namespace) -> list[str]:
@@ -114,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     up = sub.add_parser("up", help="start CAN bridge, motion, sim and sensing; Ctrl-C stops them all")
     add_common_flags(up)
     up.add_argument("--diagnostic", choices=["none", "wave"], help="run a diagnostic motion on the arms")
-    up.add_argument("--mode", choices=["search", "interaction", "imitation", "auto"], help="the motion process's start-up mode")
+    up.add_argument("--mode", choices=MODE_WORDS, help="the motion process's start-up mode")
     up.add_argument("--events", action="store_true", help="print the motion process's events as they happen")
     up.add_argument("--no-camera", action="store_true", help="sim without camera rendering")
     up.add_argument("--no-sensing", action="store_true", help="do not start the sensing process")

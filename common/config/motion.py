@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 from common.config import _fields as f
 
-MODES = ("search", "interaction", "imitation", "auto")
+from common.modes import MODE_WORDS as MODES
 DIAGNOSTICS = ("none", "wave")
 
 

@@ -2,10 +2,10 @@
 from common.messages._json import JsonMessage
 from common.messages.camera import CameraFrame
 from common.messages.motion import MODES, ESTOP_WORDS, Event, MotionState, parse_estop, parse_mode
-from common.messages.sensing import HandObservation, HumanObservation, SensingState
+from common.messages.sensing import HandSample, HumanObservation, SensingState
 from common.messages.sim import SimState, SimTruth
 
 __all__ = [
     "JsonMessage", "CameraFrame", "MODES", "ESTOP_WORDS", "Event", "MotionState", "parse_mode",
-    "parse_estop", "HandObservation", "HumanObservation", "SensingState", "SimState", "SimTruth",
+    "parse_estop", "HandSample", "HumanObservation", "SensingState", "SimState", "SimTruth",
 ]

@@ -8,7 +8,7 @@ from typing import Any
 from common.errors import MessageError
 from common.messages._json import JsonMessage
 
-MODES = ("search", "interaction", "imitation", "auto")
+from common.modes import MODE_WORDS as MODES
 ESTOP_WORDS = ("engage", "release")
 
 

@@ -25,7 +25,7 @@ class HumanObservation(JsonMessage):
 
 
 @dataclass
-class HandObservation(JsonMessage):
+class HandSample(JsonMessage):
     """Glove centre G(t) for one frame (hubot/sensing/hand), in pixels; u right, v down."""
 
     frame: int
@@ -39,9 +39,9 @@ class HandObservation(JsonMessage):
 
     def validate(self) -> None:
         if self.found and (self.u is None or self.v is None):
-            raise MessageError("HandObservation: found=true needs u and v")
+            raise MessageError("HandSample: found=true needs u and v")
         if self.width <= 0 or self.height <= 0:
-            raise MessageError("HandObservation: width and height must be positive")
+            raise MessageError("HandSample: width and height must be positive")
 
 
 @dataclass

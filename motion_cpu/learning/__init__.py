@@ -1,5 +1,5 @@
 """The motion CPU's learning core: segmentation, FSNN (eq. 1-4), encoding, SOM, knowledge base, targets.
 
-The public planning and kinematics API lives in :mod:`motion_cpu.ssga2` and
-:mod:`motion_cpu.kinematics`; ``docs/learning.md`` describes all of it.
+The public planning and kinematics API lives in :mod:`motion_cpu.planning.ssga2` and
+:mod:`motion_cpu.planning.kinematics`; ``docs/learning.md`` describes all of it.
 """

@@ -16,7 +16,7 @@ from common.can.bridge import Bridge
 from common.config import load_config
 from common.joints import BY_NAME, JOINTS, NEUTRAL_POSE_RAD
 from helpers import free_port, wait_for
-from motion_cpu.servo_driver import ServoDriver
+from motion_cpu.actuation.servo_driver import ServoDriver
 from sim.servo_bank import ServoBank
 
 

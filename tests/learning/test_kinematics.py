@@ -4,8 +4,8 @@ import pybullet as p
 import pytest
 
 from common.joints import ARM_JOINTS, END_EFFECTOR_LINK, arm_limits
-from motion_cpu import kinematics
-from motion_cpu.kinematics import KinematicsError, forward
+from motion_cpu.planning import kinematics
+from motion_cpu.planning.kinematics import KinematicsError, forward
 
 
 @pytest.fixture

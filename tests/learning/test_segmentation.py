@@ -2,8 +2,9 @@
 import numpy as np
 
 from common.config.learning import SegmentationConfig
-from motion_cpu.learning.segmentation import GestureSegmenter, HandObservation
-from motion_cpu.learning.synthetic import gesture_dataset
+from common.messages import HandSample
+from motion_cpu.behaviour.segmentation import GestureSegmenter
+from evaluation.synthetic_gestures import gesture_dataset
 
 RATE_HZ = 30.0
 
@@ -18,10 +19,10 @@ class Stream:
         self.frame += 1
         t = self.frame / RATE_HZ
         if uv is None:
-            obs = HandObservation(self.frame, t, False)
+            obs = HandSample(self.frame, t, False)
         else:
             u, v = np.asarray(uv) + self.rng.normal(0.0, noise_px, 2)
-            obs = HandObservation(self.frame, t, True, float(u), float(v))
+            obs = HandSample(self.frame, t, True, float(u), float(v))
         g = self.seg.feed(obs)
         if g is not None:
             self.gestures.append(g)
@@ -85,8 +86,8 @@ def test_long_motion_is_cut_at_max_duration():
 
 def test_out_of_order_observation_is_ignored():
     seg = GestureSegmenter()
-    assert seg.feed(HandObservation(2, 1.0, True, 10, 10)) is None
-    assert seg.feed(HandObservation(1, 0.5, True, 90, 10)) is None
+    assert seg.feed(HandSample(2, 1.0, True, 10, 10)) is None
+    assert seg.feed(HandSample(1, 0.5, True, 90, 10)) is None
     assert seg.stats.out_of_order == 1
 
 

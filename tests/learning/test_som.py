@@ -4,7 +4,7 @@ import pytest
 
 from common.config.learning import SomConfig
 from motion_cpu.learning.som import Som, SomError
-from motion_cpu.learning.synthetic import node_agreement
+from evaluation.synthetic_gestures import node_agreement
 
 
 def clusters(rng, k=4, per=25, dim=12, spread=0.05):

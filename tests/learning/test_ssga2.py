@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from common.joints import arm_limits
-from motion_cpu import kinematics
-from motion_cpu.learning.fitness import TrajectoryFitness
-from motion_cpu.learning.targets import reachable_path
-from motion_cpu.ssga2 import PlanError, _initial_population, neutral_trajectory, plan
+from motion_cpu.planning import kinematics
+from motion_cpu.planning.fitness import TrajectoryFitness
+from motion_cpu.planning.targets import reachable_path
+from motion_cpu.planning.ssga2 import PlanError, _initial_population, neutral_trajectory, plan
 
 
 def test_eq7_fitness_by_hand():

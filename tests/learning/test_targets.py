@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from common.config.learning import Ssga2Config
-from motion_cpu.learning.targets import TargetError, image_path_to_targets, plane_center_m, resample
-from motion_cpu.ssga2 import plan
+from motion_cpu.planning.targets import TargetError, image_path_to_targets, plane_center_m, resample
+from motion_cpu.planning.ssga2 import plan
 
 
 def test_resample_is_even_by_arc_length():

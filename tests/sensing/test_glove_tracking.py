@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import run_pipeline
-from sensing_cpu.evaluation import GloveScore
+from evaluation.tracking import GloveScore
 from sim.world import VISIBLE_FRACTION
 
 VARIANTS = {
@@ -68,7 +68,7 @@ def test_half_occluded_glove_recovers_within_3_frames(sequence):
 
 def test_plain_colour_centroid_is_fooled_by_the_distractor(sequence):
     """The reason for the person region and the template: a whole-image blob centroid picks the blue ball."""
-    from sensing_cpu.baseline import BlobCentroid
+    from evaluation.baseline_tracker import BlobCentroid
 
     frames = sequence("distractor", distractor=True)
     base, s = BlobCentroid(), GloveScore()

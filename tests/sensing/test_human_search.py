@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import run_pipeline
-from sensing_cpu.evaluation import iou
+from evaluation.tracking import iou
 from sensing_cpu.human_search import HumanSearch
 from common.config.perception import SensingConfig
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from common.config import load_config
 from common.keys import KeySpace
-from common.messages import CameraFrame, HandObservation, SensingState, SimTruth
+from common.messages import CameraFrame, HandSample, SensingState, SimTruth
 from common.zenoh_session import Inbox, get_one, open_session
 from helpers import Proc, free_port, wait_for
 
@@ -18,7 +18,7 @@ def test_sim_to_sensing_hand_messages_match_truth():
     cfg = load_config(overrides=[f'zenoh.entry="{entry}"', 'zenoh.prefix="test3"'])
     keys = KeySpace(cfg.zenoh.prefix)
     truths: dict[int, dict] = {}
-    hands: dict[int, HandObservation] = {}
+    hands: dict[int, HandSample] = {}
     lock, enough = threading.Lock(), threading.Event()
 
     def on_truth(t: SimTruth) -> None:
@@ -26,7 +26,7 @@ def test_sim_to_sensing_hand_messages_match_truth():
             with lock:
                 truths[t.frame] = t.glove
 
-    def on_hand(h: HandObservation) -> None:
+    def on_hand(h: HandSample) -> None:
         with lock:
             hands[h.frame] = h
             paired = [f for f, hh in hands.items() if hh.found and truths.get(f, {}).get("visible")]
@@ -36,7 +36,7 @@ def test_sim_to_sensing_hand_messages_match_truth():
     session = open_session(cfg.zenoh, role="listen")
     inbox = Inbox()
     subs = [inbox.subscribe(session, keys.sim_truth, SimTruth.decode, on_truth),
-            inbox.subscribe(session, keys.sensing_hand, HandObservation.decode, on_hand)]
+            inbox.subscribe(session, keys.sensing_hand, HandSample.decode, on_hand)]
     common = ["--connect", entry, "--prefix", "test3"]
     sim = Proc("sim", ["-m", "sim.main", *common, "--can-interface", "virtual", "--can-channel", "test3"])
     sensing = Proc("sensing", ["-m", "sensing_cpu.main", *common, "--camera", "sim"])

@@ -18,10 +18,9 @@ from typing import Callable
 import numpy as np
 
 from common.joints import ARM_JOINTS
-from common.messages import HandObservation
-from motion_cpu.imitation import ImitationLearner
-from motion_cpu.learning.segmentation import Gesture, GestureSegmenter
-from motion_cpu.learning.segmentation import HandObservation as SegmentSample
+from common.messages import HandSample
+from motion_cpu.learning.learner import ImitationLearner
+from motion_cpu.behaviour.segmentation import Gesture, GestureSegmenter
 from motion_cpu.playback import Player
 
 log = logging.getLogger(__name__)
@@ -44,7 +43,7 @@ class GestureBehaviour:
         self._worker = threading.Thread(target=self._run, name="imitation", daemon=True)
         self._worker.start()
 
-    def on_hand(self, obs: HandObservation) -> None:
+    def on_hand(self, obs: HandSample) -> None:
         """Feed one hand observation; a finished gesture is queued with the behaviour it ended in."""
         mode = self._behaviour()
         if mode not in ("imitation", "interaction"):
@@ -58,7 +57,7 @@ class GestureBehaviour:
                             "(segmentation.image_width_px/height_px): ignoring them",
                             obs.width, obs.height, *self.learner.image_size)
             return
-        gesture = self.segmenter.feed(SegmentSample(obs.frame, obs.stamp, obs.found, obs.u or 0.0, obs.v or 0.0))
+        gesture = self.segmenter.feed(obs)
         if gesture is None:
             return
         # One gesture waits while a trial is planned or played; a newer one replaces it.

@@ -15,7 +15,7 @@ import numpy as np
 
 from common.config.learning import Ssga2Config
 from common.joints import ARM_JOINTS, NEUTRAL_POSE_RAD, arm_limits
-from motion_cpu.learning.fitness import PlanError, TrajectoryFitness
+from motion_cpu.planning.fitness import PlanError, TrajectoryFitness
 
 __all__ = ["PlanResult", "PlanError", "plan", "neutral_trajectory"]
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from common.config.learning import Ssga2Config
 from common.errors import HubotError
-from motion_cpu import kinematics
+from motion_cpu.planning import kinematics
 
 
 class TargetError(HubotError):

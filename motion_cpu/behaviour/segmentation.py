@@ -12,19 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.config.learning import SegmentationConfig
+from common.messages import HandSample
 
 _EPS_S = 1e-9  # frame times like n / 30 are not exact in binary
-
-
-@dataclass(frozen=True)
-class HandObservation:
-    """One hand detection: the camera frame number, its time, and the glove centre if found."""
-
-    frame: int
-    timestamp_s: float
-    found: bool
-    u: float = 0.0
-    v: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -58,8 +48,8 @@ class GestureSegmenter:
     def __init__(self, config: SegmentationConfig = SegmentationConfig()):
         self.config = config
         self.stats = SegmenterStats()
-        self._recent: deque[HandObservation] = deque()  # found observations within the speed window
-        self._samples: list[HandObservation] = []      # the gesture in progress
+        self._recent: deque[HandSample] = deque()  # found observations within the speed window
+        self._samples: list[HandSample] = []      # the gesture in progress
         self._last_motion_s: float | None = None
         self._last_t: float | None = None
 
@@ -68,31 +58,31 @@ class GestureSegmenter:
         """True while a gesture is in progress."""
         return bool(self._samples)
 
-    def _speed_px_s(self, obs: HandObservation) -> float:
+    def _speed_px_s(self, obs: HandSample) -> float:
         """Hand speed over the last ``speed_window_s`` (robust to frame-to-frame pixel noise)."""
         self._recent.append(obs)
         window = self.config.speed_window_s
-        while len(self._recent) > 2 and obs.timestamp_s - self._recent[1].timestamp_s >= window:
+        while len(self._recent) > 2 and obs.stamp - self._recent[1].stamp >= window:
             self._recent.popleft()  # keep the newest sample that is at least a window old
         first = self._recent[0]
-        dt = obs.timestamp_s - first.timestamp_s
+        dt = obs.stamp - first.stamp
         return float(np.hypot(obs.u - first.u, obs.v - first.v) / dt) if dt > 0 else 0.0
 
-    def feed(self, obs: HandObservation) -> Gesture | None:
+    def feed(self, obs: HandSample) -> Gesture | None:
         """Take one observation; return the gesture that it ends, if any."""
         cfg = self.config
-        if self._last_t is not None and obs.timestamp_s <= self._last_t:
-            if self._last_t - obs.timestamp_s < cfg.restart_jump_s:
+        if self._last_t is not None and obs.stamp <= self._last_t:
+            if self._last_t - obs.stamp < cfg.restart_jump_s:
                 self.stats.out_of_order += 1
                 return None
             # Time jumped far back: the source restarted (a new sim, a replayed file): a new stream.
             self.stats.restarts += 1
             self._samples, self._last_motion_s = [], None
             self._recent.clear()
-        self._last_t = obs.timestamp_s
+        self._last_t = obs.stamp
         if not obs.found or not (np.isfinite(obs.u) and np.isfinite(obs.v)):
             self._recent.clear()
-            if self._samples and obs.timestamp_s - self._last_motion_s >= cfg.rest_s:
+            if self._samples and obs.stamp - self._last_motion_s >= cfg.rest_s:
                 return self._finish()
             return None
         moving = self._speed_px_s(obs) >= cfg.move_speed_px_s
@@ -100,14 +90,14 @@ class GestureSegmenter:
             if moving:
                 # The gesture starts where the hand was a window ago (the start of the motion).
                 self._samples = list(self._recent)
-                self._last_motion_s = obs.timestamp_s
+                self._last_motion_s = obs.stamp
             return None
         self._samples.append(obs)
         if moving:
-            self._last_motion_s = obs.timestamp_s
-        if obs.timestamp_s - self._last_motion_s >= cfg.rest_s - _EPS_S:
+            self._last_motion_s = obs.stamp
+        if obs.stamp - self._last_motion_s >= cfg.rest_s - _EPS_S:
             return self._finish()
-        if obs.timestamp_s - self._samples[0].timestamp_s >= cfg.max_duration_s - _EPS_S:
+        if obs.stamp - self._samples[0].stamp >= cfg.max_duration_s - _EPS_S:
             return self._finish(cut=True)
         return None
 
@@ -118,12 +108,12 @@ class GestureSegmenter:
     def _finish(self, cut: bool = False) -> Gesture | None:
         """Close the gesture in progress: drop the resting tail, then check duration and size."""
         cfg = self.config
-        end_s = self._samples[-1].timestamp_s if cut else self._last_motion_s
-        samples = [s for s in self._samples if s.timestamp_s <= end_s]
+        end_s = self._samples[-1].stamp if cut else self._last_motion_s
+        samples = [s for s in self._samples if s.stamp <= end_s]
         self._samples = []
         self._recent.clear()
         path = np.array([[s.u, s.v] for s in samples])
-        times = np.array([s.timestamp_s for s in samples])
+        times = np.array([s.stamp for s in samples])
         if len(samples) < 2 or times[-1] - times[0] < cfg.min_duration_s:
             self.stats.too_short += 1
             return None

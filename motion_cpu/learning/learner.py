@@ -13,13 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.config import Config
-from motion_cpu import ssga2
+from motion_cpu.planning import ssga2
 from motion_cpu.learning.encoding import encode_gesture, encoding_length
 from motion_cpu.learning.fsnn import Fsnn
 from motion_cpu.learning.knowledge_base import KnowledgeBase, NodeMotion
-from motion_cpu.learning.segmentation import Gesture
+from motion_cpu.behaviour.segmentation import Gesture
 from motion_cpu.learning.som import Match, Som
-from motion_cpu.learning.targets import image_path_to_targets
+from motion_cpu.planning.targets import image_path_to_targets
 
 log = logging.getLogger(__name__)
 

@@ -15,7 +15,7 @@ import numpy as np
 from common.errors import HubotError
 from common.joints import ARM_JOINTS, END_EFFECTOR_LINK
 
-URDF_PATH = Path(__file__).resolve().parent.parent / "sim" / "urdf" / "hubot.urdf"
+URDF_PATH = Path(__file__).resolve().parents[2] / "sim" / "urdf" / "hubot.urdf"
 
 
 class KinematicsError(HubotError):

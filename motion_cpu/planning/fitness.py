@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from common.errors import HubotError
-from motion_cpu import kinematics
+from motion_cpu.planning import kinematics
 
 
 class PlanError(HubotError):
