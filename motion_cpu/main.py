@@ -1,4 +1,8 @@
-"""``hubot-motion``: the motion CPU. Listens on the Zenoh entry endpoint, drives the servos over CAN."""
+"""``hubot-motion``: the motion CPU. Listens on the Zenoh entry endpoint, drives the servos over CAN.
+
+This file only wires the parts: the operator's keys (e-stop first), perception in, the
+behaviour coordinator and its behaviours, the arbiter and the servo driver, events and state.
+"""
 from __future__ import annotations
 
 import argparse
@@ -15,115 +19,152 @@ from common.cli.flags import add_common_flags
 from common.cli.process import load_or_die, run_process
 from common.config import Config
 from common.can.bus import open_bus
-from common.errors import MessageError
 from common.joints import JOINTS
 from common.keys import KeySpace
-from common.modes import MODE_WORDS
-from common.messages import Event, HandSample, MotionState, parse_estop, parse_mode
+from common.messages import HandSample, HumanObservation, MotionState
+from common.modes import MODE_WORDS, BehaviourName, Mode
 from common.zenoh_session import Inbox, open_session
-from motion_cpu.behaviour.gestures import GestureBehaviour
-from motion_cpu.diagnostics import DIAGNOSTICS
-from motion_cpu.learning.learner import ImitationLearner
-from motion_cpu.learning.knowledge_base import KnowledgeBase
-from motion_cpu.behaviour.segmentation import GestureSegmenter
-from motion_cpu.playback import Player
-from motion_cpu.mode import ModeState
+from motion_cpu.actuation.arbiter import Arbiter, Channel
+from motion_cpu.actuation.player import Clip, Player
 from motion_cpu.actuation.servo_driver import ServoDriver
+from motion_cpu.behaviour.base import BehaviourContext
+from motion_cpu.behaviour.coordinator import Coordinator
+from motion_cpu.behaviour.gestures import GestureWorker
+from motion_cpu.behaviour.imitation import ImitationBehaviour
+from motion_cpu.behaviour.interaction import InteractionBehaviour
+from motion_cpu.behaviour.reproduction import ReproductionPolicy
+from motion_cpu.behaviour.search import SearchBehaviour
+from motion_cpu.behaviour.segmentation import GestureSegmenter
+from motion_cpu.diagnostics import DIAGNOSTICS
+from motion_cpu.events import EventSink
+from motion_cpu.learning.knowledge_base import KnowledgeBase
+from motion_cpu.learning.learner import ImitationLearner
+from motion_cpu.operator_keys import OperatorKeys
 
 log = logging.getLogger("hubot.motion")
 
-#: Peers whose loss makes the behaviour layer fall back to human search.
-NEEDED_PEERS = ("sensing",)
+#: The command thread must get the interpreter quickly even while Zenoh callbacks run.
+SWITCH_INTERVAL_S = 0.001
 
 
 class Motion:
-    """The motion process: mode and e-stop keys, state queryable, servo driver, gesture behaviours."""
+    """The motion process: operator keys, perception, coordinator and behaviours, servo driver, state."""
 
     def __init__(self, cfg: Config, stop: threading.Event, stack: contextlib.ExitStack) -> None:
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         self.cfg, self.stop = cfg, stop
         self.keys = KeySpace(cfg.zenoh.prefix)
-        self.modes = ModeState(cfg.motion.mode)
         self.inbox = Inbox()
         self.peers: set[str] = set()
         self._peers_lock = threading.Lock()
         self.session = open_session(cfg.zenoh, role="listen")
         stack.callback(self.session.close)
-        self.events = self.session.declare_publisher(self.keys.motion_events,
-                                                     congestion_control=zenoh.CongestionControl.BLOCK)
+        self.events = EventSink(self.session, self.keys.motion_events)
+        stack.callback(self.events.close)
+        self.emit = self.events.emit
         self.state_pub = self.session.declare_publisher(self.keys.motion_state)
         self.bus = open_bus(cfg.can)
         stack.callback(self.bus.shutdown)
         self.kb = KnowledgeBase(Path(cfg.motion.data_dir).expanduser(), cfg.som.knowledge_file)
         stack.callback(self.kb.close)
-        self.player = Player(DIAGNOSTICS[cfg.motion.diagnostic](time.monotonic()))
-        self.driver = ServoDriver(self.bus, cfg.can, self.player).start()
+        self.arbiter = Arbiter()
+        self.driver = ServoDriver(self.bus, cfg.can, self.arbiter, emit=self.emit).start()
         stack.callback(self.driver.close)
-        seg = cfg.segmentation
-        learner = ImitationLearner(cfg, self.kb, (seg.image_width_px, seg.image_height_px))
-        self.gestures = GestureBehaviour(learner, GestureSegmenter(seg), self.player, cfg.motion.imitation_arm,
-                                         behaviour=lambda: None if self.driver.estop else self.modes.snapshot()[1],
-                                         measured=self.driver.measured, emit=self.emit)
-        stack.callback(self.gestures.close)
-        self.inbox.subscribe(self.session, self.keys.sensing_hand, HandSample.decode, self.gestures.on_hand)
-        self.inbox.subscribe(self.session, self.keys.motion_mode, parse_mode, self._on_mode, self._on_rejected)
-        self.inbox.subscribe(self.session, self.keys.motion_estop, parse_estop, self._on_estop, self._on_rejected)
+        self.ctx = BehaviourContext(self.arbiter, self.driver.measured, self.emit, time.monotonic)
+        self.coordinator = self._behaviours(cfg)
+        stack.callback(self.coordinator.close)
+        stack.callback(self.worker.close)
+        self.operator = OperatorKeys(self.session, self.keys.motion_estop, self.keys.motion_mode,
+                                     estop_now=self.driver.engage_estop, on_estop=self._on_estop,
+                                     on_mode=self._on_mode, emit=self.emit)
+        stack.callback(self.operator.close)
+        self.inbox.subscribe(self.session, self.keys.sensing_hand, HandSample.decode, self.coordinator.on_hand)
+        self.inbox.subscribe(self.session, self.keys.sensing_human, HumanObservation.decode, self.coordinator.on_human)
         self.session.liveliness().declare_subscriber(self.keys.alive_all, self._on_liveliness, history=True)
         self.session.declare_queryable(self.keys.motion_state, self._on_state_query)
+        self._start_behaviours()
         self.token = self.session.liveliness().declare_token(self.keys.alive("motion"))
-        self.emit("started", mode=self.modes.mode, diagnostic=cfg.motion.diagnostic)
+        self.emit("started", mode=self.coordinator.mode.value, diagnostic=cfg.motion.diagnostic,
+                  session=getattr(self.driver, "session", None))
 
-    def emit(self, kind: str, **detail: object) -> None:
-        """Publish one event on hubot/motion/events (and log it)."""
-        log.info("event %s %s", kind, detail)
-        self.events.put(Event(type=kind, detail=dict(detail), stamp=time.time()).encode())
+    def _behaviours(self, cfg: Config) -> Coordinator:
+        """The three behaviours over one arbiter, one player, one head servo and one gesture worker."""
+        seg = cfg.segmentation
+        learner = ImitationLearner(cfg, self.kb, (seg.image_width_px, seg.image_height_px))
+        self.player = Player(self.arbiter, self.driver.measured)
+        self.worker = GestureWorker(learner, GestureSegmenter(seg), self.player, self.emit)
+        search = SearchBehaviour(cfg.search, self.ctx, learner.image_size)
+        head = search.servo  # one head servo: the person stays tracked across behaviour changes
+        policy = ReproductionPolicy(cfg.behaviour.answer_policy, cfg.behaviour.phase_offset_fraction,
+                                    cfg.behaviour.seed, lambda node: self._other_motions(learner, node))
+        behaviours = {
+            BehaviourName.SEARCH: search,
+            BehaviourName.INTERACTION: InteractionBehaviour(self.ctx, self.worker, head, policy, cfg.behaviour),
+            BehaviourName.IMITATION: ImitationBehaviour(self.ctx, self.worker, head, cfg.motion.imitation_arm,
+                                                        cfg.behaviour),
+        }
+        return Coordinator(self.ctx, behaviours, cfg.motion.mode, cfg.behaviour)
 
-    # -- operator keys -----------------------------------------------------------------------------
-    def _on_mode(self, mode: str) -> None:
-        previous, behaviour = self.modes.set_mode(mode)
-        self.emit("mode_changed", previous=previous, mode=mode, behaviour=behaviour)
+    def _start_behaviours(self) -> None:
+        """Coordinate behaviours, or play the diagnostic motion instead (it owns the head and arms)."""
+        if self.cfg.motion.diagnostic == "none":
+            self.coordinator.start()
+            return
+        source = DIAGNOSTICS[self.cfg.motion.diagnostic](time.monotonic())
+        for channel in (Channel.HEAD, Channel.RIGHT_ARM, Channel.LEFT_ARM):
+            self.arbiter.claim("diagnostic", channel, source)
+
+    def _other_motions(self, learner: ImitationLearner, node: int) -> list[Clip]:
+        """Every other node's learned motion, for combination answers."""
+        out = []
+        for other in map(int, learner.som.used().nonzero()[0]):
+            motion = self.kb.node(other) if other != node else None
+            if motion is not None:
+                out.append(Clip.of(motion.arm, motion.trajectory_rad, getattr(motion, "times_s", None),
+                                   self.cfg.sim.gesture_duration_s))
+        return out
+
+    # -- operator keys (their own thread; an engage has already reached the bus) -----------------
+    def _on_mode(self, word: str) -> None:
+        previous, behaviour = self.coordinator.request_mode(Mode(word))
+        self.emit("mode_changed", previous=previous.value, mode=word, behaviour=behaviour.value)
         self.publish_state()
 
     def _on_estop(self, word: str) -> None:
-        if word == "engage":
-            self.player.stop()
-            self.driver.engage_estop()
-        else:
+        if word == "release":
             self.driver.release_estop()
+        self.coordinator.set_hold("estop", word == "engage", "e-stop engaged")
         self.emit("estop", state=word)
         self.publish_state()
 
-    def _on_rejected(self, key: str, err: MessageError) -> None:
-        self.emit("rejected", key=key, reason=str(err))
-
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         process = self.keys.process_of(str(sample.key_expr))
-        if sample.kind == zenoh.SampleKind.PUT:
-            with self._peers_lock:
-                self.peers.add(process)
-            self.emit("peer_up", process=process)
-            return
-        behaviour = None
-        if process in NEEDED_PEERS:
+        up = sample.kind == zenoh.SampleKind.PUT
+        if not up:
             # Fall back before the peer leaves the state, so no reader sees one without the other.
-            self.player.stop()  # stop the arms: what they were reproducing came from sensing
-            behaviour = self.modes.fall_back()
+            self.coordinator.peer(process, False)
         with self._peers_lock:
-            self.peers.discard(process)
-        self.emit("peer_lost", process=process)
-        if behaviour is not None:
-            self.emit("behaviour_changed", behaviour=behaviour, reason=f"{process} lost")
+            (self.peers.add if up else self.peers.discard)(process)
+        self.emit("peer_up" if up else "peer_lost", process=process)
+        if up:
+            self.coordinator.peer(process, True)
 
     # -- state -------------------------------------------------------------------------------------
     def state(self) -> MotionState:
-        mode, behaviour = self.modes.snapshot()
         joints = self.driver.joints_report(time.monotonic())
         with self._peers_lock:
             peers = sorted(self.peers)
-        return MotionState(mode=mode, behaviour=behaviour, estop=self.driver.estop,
+        summary = self.coordinator.summary()
+        behaviours = summary.pop("behaviours")
+        return MotionState(mode=summary["mode"], behaviour=summary["behaviour"], estop=self.driver.estop,
                            diagnostic=self.cfg.motion.diagnostic, joints=joints,
                            servos_alive=sum(1 for j in joints.values() if j["alive"]), servos_total=len(JOINTS),
-                           peers=peers, rejected_messages=self.inbox.total_rejected,
-                           rejected_frames=self.driver.rejected_frames, learning=self.gestures.summary(),
+                           peers=peers, rejected_messages=self.inbox.total_rejected + self.operator.total_rejected,
+                           rejected_frames=self.driver.rejected_frames,
+                           learning=behaviours[BehaviourName.IMITATION.value] | {
+                               "answered": behaviours[BehaviourName.INTERACTION.value].get("answered", 0)},
+                           coordination=summary | {"search": behaviours[BehaviourName.SEARCH.value],
+                                                   "interaction": behaviours[BehaviourName.INTERACTION.value]},
                            stamp=time.time())
 
     def _on_state_query(self, query: zenoh.Query) -> None:
@@ -133,13 +174,18 @@ class Motion:
         self.state_pub.put(self.state().encode())
 
     def run(self) -> None:
-        while not self.stop.wait(self.cfg.motion.state_period_s):
-            self.publish_state()
+        next_state = time.monotonic()
+        while not self.stop.wait(0.05):
+            self.coordinator.set_hold("safe_hold", bool(getattr(self.driver, "safe_hold", False)),
+                                      "servo driver safe hold")
+            if time.monotonic() >= next_state:
+                next_state += self.cfg.motion.state_period_s
+                self.publish_state()
         self.emit("stopping")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hubot-motion", description=__doc__)
+    parser = argparse.ArgumentParser(prog="hubot-motion", description=__doc__.splitlines()[0])
     add_common_flags(parser)
     parser.add_argument("--mode", choices=MODE_WORDS, help="start-up mode (motion.mode)")
     parser.add_argument("--diagnostic", choices=sorted(DIAGNOSTICS), help="run a diagnostic motion (motion.diagnostic)")

@@ -1,0 +1,193 @@
+"""The online trajectory generator on the actuator path: every command within the joint table's limits.
+
+Ruckig (the generator MoveIt 2 and Franka use) computes, each command period, the next
+state of a time-optimal jerk-limited motion from the current position, velocity and
+acceleration to the wanted target. So a stop, a mode change, a new clip or a release
+never steps past a joint's velocity, acceleration or jerk limit: the command blends from
+where the joint is. Position joints (head, arms, grippers) take a position target; the
+wheels take a velocity target. Joints move independently (no time synchronisation), each
+time-optimally.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from typing import Mapping, Sequence
+
+from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization
+
+from common.joints import Joint
+from common.ratelimit import RateLimitedLog
+
+log = logging.getLogger(__name__)
+
+#: Rounding allowance on the position-limit check (rad).
+LIMIT_SLACK_RAD = 1e-6
+
+
+class JointLimiter:
+    """Ruckig OTG over a set of joints; ``step(wanted)`` returns the command one period later."""
+
+    def __init__(self, joints: Sequence[Joint], period_s: float) -> None:
+        self.joints = tuple(joints)
+        self.period_s = period_s
+        self.names = [j.name for j in self.joints]
+        self._velocity_joint = [j.group == "base" for j in self.joints]
+        n = len(self.joints)
+        self._otg = Ruckig(n, period_s)
+        self._inp = InputParameter(n)
+        self._out = OutputParameter(n)
+        self._inp.max_velocity = [j.max_velocity_rad_s for j in self.joints]
+        self._inp.max_acceleration = [j.max_acceleration_rad_s2 for j in self.joints]
+        self._inp.max_jerk = [j.max_jerk_rad_s3 for j in self.joints]
+        self._inp.per_dof_control_interface = [ControlInterface.Velocity if v else ControlInterface.Position
+                                               for v in self._velocity_joint]
+        self._inp.synchronization = Synchronization.No
+        self._wanted = [0.0] * n
+        self._previous_wanted: list[float] | None = None
+        self.errors = 0
+        self.braked = 0
+        # One-joint velocity-interface generator that plans stops (for the position-limit check).
+        self._brake_otg = Ruckig(1, period_s)
+        self._brake_inp = InputParameter(1)
+        self._brake_out = OutputParameter(1)
+        self._brake_inp.control_interface = ControlInterface.Velocity
+        self._brake_inp.target_velocity = [0.0]
+        self._brake_inp.target_acceleration = [0.0]
+        self._rlog = RateLimitedLog(log, period_s=5.0)
+        self.reset({})
+
+    def reset(self, positions: Mapping[str, float]) -> None:
+        """Start at rest at ``positions`` (a joint left out keeps its commanded position; wheels stop)."""
+        pos = list(self._inp.current_position)
+        for i, (name, is_wheel) in enumerate(zip(self.names, self._velocity_joint)):
+            if is_wheel:
+                pos[i] = 0.0
+            elif positions.get(name) is not None and math.isfinite(positions[name]):
+                pos[i] = self.joints[i].clamp(float(positions[name]))
+        n = len(self.joints)
+        self._inp.current_position = pos
+        self._inp.current_velocity = [0.0] * n
+        self._inp.current_acceleration = [0.0] * n
+        # Wanted: hold here (position joints) and stand still (wheels).
+        self._wanted = [0.0 if w else p for p, w in zip(pos, self._velocity_joint)]
+        self._previous_wanted = None
+
+    @property
+    def commanded(self) -> dict[str, float]:
+        """The last command: positions (rad) for position joints, velocities (rad/s) for the wheels."""
+        return {n: (v if w else p) for n, p, v, w in zip(self.names, self._inp.current_position,
+                                                       self._inp.current_velocity, self._velocity_joint)}
+
+    @property
+    def velocities(self) -> dict[str, float]:
+        return dict(zip(self.names, self._inp.current_velocity))
+
+    @property
+    def accelerations(self) -> dict[str, float]:
+        return dict(zip(self.names, self._inp.current_acceleration))
+
+    def _target(self, wanted: Mapping[str, float]) -> None:
+        """Take the finite wanted values (clamped to the limits); others keep their last value."""
+        for i, (joint, is_wheel) in enumerate(zip(self.joints, self._velocity_joint)):
+            value = wanted.get(joint.name)
+            if value is None or not isinstance(value, (int, float)) or not math.isfinite(value):
+                continue
+            if is_wheel:
+                self._wanted[i] = max(-joint.max_velocity_rad_s, min(joint.max_velocity_rad_s, float(value)))
+            else:
+                self._wanted[i] = joint.clamp(float(value))
+
+    def step(self, wanted: Mapping[str, float]) -> dict[str, float]:
+        """Advance one period towards ``wanted``; returns :attr:`commanded`."""
+        self._target(wanted)
+        n = len(self.joints)
+        target_pos, target_vel = [], []
+        for i, (joint, is_wheel) in enumerate(zip(self.joints, self._velocity_joint)):
+            if is_wheel:
+                target_pos.append(0.0)
+                target_vel.append(self._wanted[i])
+                continue
+            target_pos.append(self._wanted[i])
+            # A streamed target (a clip being played) moves: follow it with its own velocity when
+            # that is feasible, so tracking does not lag behind; a jump is approached at rest.
+            v = 0.0
+            if self._previous_wanted is not None:
+                v = (self._wanted[i] - self._previous_wanted[i]) / self.period_s
+                if abs(v) > joint.max_velocity_rad_s * 0.9:
+                    v = 0.0
+                at_limit = self._wanted[i] <= joint.lower_rad or self._wanted[i] >= joint.upper_rad
+                if at_limit:
+                    v = 0.0
+            target_vel.append(v)
+        self._previous_wanted = list(self._wanted)
+        self._inp.target_position = target_pos
+        self._inp.target_velocity = target_vel
+        self._inp.target_acceleration = [0.0] * n
+        previous = (list(self._inp.current_position), list(self._inp.current_velocity),
+                    list(self._inp.current_acceleration))
+        result = self._otg.update(self._inp, self._out)
+        if result in (Result.Working, Result.Finished):
+            self._out.pass_to_input(self._inp)
+            self._keep_stoppable(previous)
+        else:
+            # No valid motion from here (should not happen within limits): brake to a stop in place.
+            self.errors += 1
+            self._rlog.warning("otg", "trajectory generator: %s; braking in place", result)
+            self._brake()
+        return self.commanded
+
+    def _stop_extent(self, i: int, p: float, v: float, a: float, steps: int = 0) -> tuple[float, float, float, float]:
+        """Braking joint ``i`` to rest from (p, v, a): the range it sweeps, and its state one period on."""
+        inp = self._brake_inp
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [p], [v], [a]
+        joint = self.joints[i]
+        inp.max_velocity = [max(joint.max_velocity_rad_s, abs(v))]
+        inp.max_acceleration = [max(joint.max_acceleration_rad_s2, abs(a))]
+        inp.max_jerk = [joint.max_jerk_rad_s3]
+        result = self._brake_otg.update(inp, self._brake_out)
+        if result not in (Result.Working, Result.Finished):
+            return p, p, p, 0.0
+        ext = self._brake_out.trajectory.position_extrema[0]
+        return ext.min, ext.max, self._brake_out.new_position[0], self._brake_out.new_velocity[0]
+
+    def _keep_stoppable(self, previous: tuple[list[float], list[float], list[float]]) -> None:
+        """A joint whose new state could no longer stop before its position limit brakes instead.
+
+        Ruckig (community) plans without position limits, and a target that changes while a
+        joint moves fast towards a limit could carry it past. Every state the limiter commands is
+        one from which a jerk-limited stop stays within the limits; from the previous such state,
+        braking keeps that true.
+        """
+        pos, vel, acc = (list(self._inp.current_position), list(self._inp.current_velocity),
+                         list(self._inp.current_acceleration))
+        changed = False
+        for i, joint in enumerate(self.joints):
+            if self._velocity_joint[i]:
+                continue
+            lo, hi, _, _ = self._stop_extent(i, pos[i], vel[i], acc[i])
+            if lo >= joint.lower_rad - LIMIT_SLACK_RAD and hi <= joint.upper_rad + LIMIT_SLACK_RAD:
+                continue
+            p0, v0, a0 = previous[0][i], previous[1][i], previous[2][i]
+            self._stop_extent(i, p0, v0, a0)
+            out = self._brake_out
+            pos[i], vel[i], acc[i] = out.new_position[0], out.new_velocity[0], out.new_acceleration[0]
+            self.braked += 1
+            changed = True
+        if changed:
+            self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = pos, vel, acc
+
+    def _brake(self) -> None:
+        """Decelerate every joint within its limits for one period, aiming at zero velocity."""
+        pos = list(self._inp.current_position)
+        vel = list(self._inp.current_velocity)
+        for i, joint in enumerate(self.joints):
+            dv = joint.max_acceleration_rad_s2 * self.period_s
+            v = vel[i]
+            v = max(0.0, v - dv) if v > 0 else min(0.0, v + dv)
+            if not self._velocity_joint[i]:
+                pos[i] = joint.clamp(pos[i] + v * self.period_s)
+            vel[i] = v
+        self._inp.current_position = pos
+        self._inp.current_velocity = vel
+        self._inp.current_acceleration = [0.0] * len(self.joints)

@@ -1,0 +1,95 @@
+"""Interaction with the person (paper section 4): recognise each gesture; answer a known one with its
+node's learned motion on both arms (``reproduction.py``); a novel one is offered to imitation.
+
+The head keeps the person centred while it runs. Under ``auto`` the coordinator follows the
+suggestions: a novel gesture -> an imitation trial on that very gesture; the person lost -> search.
+"""
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+from common.config.behaviour import BehaviourConfig
+from common.messages import HandSample, HumanObservation
+from common.modes import BehaviourName
+from motion_cpu.actuation.arbiter import Channel
+from motion_cpu.actuation.player import Clip
+from motion_cpu.behaviour.base import BehaviourContext, Suggestion
+from motion_cpu.behaviour.gestures import GestureWorker
+from motion_cpu.behaviour.head_servo import HeadServo
+from motion_cpu.behaviour.reproduction import ReproductionPolicy
+from motion_cpu.behaviour.segmentation import Gesture
+
+OWNER = BehaviourName.INTERACTION.value
+
+
+class InteractionBehaviour:
+    """Recognises gestures and answers known ones; suggests imitation for a novel one."""
+
+    name = BehaviourName.INTERACTION
+
+    def __init__(self, ctx: BehaviourContext, worker: GestureWorker, head: HeadServo,
+                 policy: ReproductionPolicy, cfg: BehaviourConfig) -> None:
+        self.ctx, self.worker, self.head, self.policy, self.cfg = ctx, worker, head, policy, cfg
+        self._lock = threading.Lock()
+        self._pending: Suggestion | None = None
+        self.answered = 0
+        self.unknown = 0
+        self.last_answer: dict[str, Any] | None = None
+
+    def enter(self, now_s: float, payload: Any = None) -> None:
+        with self._lock:
+            self._pending = None
+        self.ctx.arbiter.claim(OWNER, Channel.HEAD, self.head.request)
+
+    def exit(self, now_s: float) -> None:
+        self.worker.cancel()
+        self.ctx.arbiter.release(OWNER)
+
+    def on_hand(self, sample: HandSample) -> None:
+        self.worker.feed(sample, "answer", self._answer)
+
+    def on_human(self, obs: HumanObservation) -> None:
+        self.head.update(obs, self.ctx.clock())
+
+    def tick(self, now_s: float) -> Suggestion | None:
+        self.worker.player.tick(now_s)
+        with self._lock:
+            pending, self._pending = self._pending, None
+        if pending is not None:
+            return pending
+        lost_s = self.head.lost_for_s(now_s)
+        if not self.worker.busy and lost_s > self.cfg.person_lost_s:
+            return Suggestion(BehaviourName.SEARCH, f"person out of view for {lost_s:.1f} s")
+        return None
+
+    def _answer(self, gesture: Gesture, alive) -> None:
+        """The worker's job: recognise, then answer with both arms or offer the gesture to imitation."""
+        learner = self.worker.learner
+        match, motion = learner.answer(gesture)
+        qe = round(match.quantisation_error, 4)
+        if motion is None:
+            self.unknown += 1
+            self.ctx.emit("unknown_gesture", nearest_node=match.node, quantisation_error=qe)
+            with self._lock:
+                self._pending = Suggestion(BehaviourName.IMITATION,
+                                           f"novel gesture (nearest node {match.node}, quantisation error {qe})",
+                                           payload=gesture)
+            return
+        clip = Clip.of(motion.arm, motion.trajectory_rad, getattr(motion, "times_s", None), gesture.duration_s)
+        answer, clips = self.policy.clips(self.policy.choose(match.node), match.node, clip)
+        self.ctx.emit("recognised", node=match.node, quantisation_error=qe, arm=motion.arm, answer=answer)
+        if not alive():
+            return
+        end_s = self.worker.player.play(OWNER, clips, self.ctx.clock())
+        self.last_answer = {"node": match.node, "answer": answer,
+                            "arms": [c.arm for c, _ in clips], "delays_s": [round(d, 3) for _, d in clips],
+                            "duration_s": round(clip.duration_s, 3)}
+        self.ctx.emit("answering", **self.last_answer)
+        if self.worker.wait_played(end_s, alive):
+            self.answered += 1
+            self.ctx.emit("answered", node=match.node, answer=answer)
+
+    def summary(self) -> dict[str, Any]:
+        return {"answered": self.answered, "unknown": self.unknown, "last_answer": self.last_answer,
+                "head": self.head.summary() if hasattr(self.head, "summary") else {}}

@@ -1,0 +1,127 @@
+"""Head visual servoing on a fake clock: signs, convergence under latency without oscillation, tracking, loss."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from common.config import load_config
+from common.messages import HumanObservation
+from motion_cpu.actuation.arbiter import Channel
+from motion_cpu.behaviour.head_servo import HeadServo
+
+from tests.behaviour.head_world import HEIGHT, WIDTH, HeadWorld, bearing_point, project
+
+
+def make(world: HeadWorld, **changes) -> HeadServo:
+    cfg = dataclasses.replace(load_config().search, **changes)
+    servo = HeadServo(cfg, (WIDTH, HEIGHT), world.ctx.measured)
+    world.arbiter.claim("test", Channel.HEAD, servo.request)
+    return servo
+
+
+def test_pixel_to_pose_inverts_the_camera_and_the_signs_match_the_urdf():
+    servo = HeadServo(load_config().search, (WIDTH, HEIGHT), lambda: {})
+    # A pixel right of centre is on the robot's right: a smaller (negative) pan looks at it.
+    pan, tilt = servo.pixel_to_pose(WIDTH / 2 + 30, HEIGHT / 2, 0.0, 0.0)
+    assert pan < -0.1 and abs(tilt) < 1e-9
+    # A pixel below centre: tilt + (looking down).
+    pan, tilt = servo.pixel_to_pose(WIDTH / 2, HEIGHT / 2 + 30, 0.0, 0.0)
+    assert tilt > 0.1 and abs(pan) < 1e-9
+    # From any pose, the pose returned for a point's pixel puts that point at the image centre.
+    for head in [(0.3, 0.1), (-0.7, -0.3), (1.0, 0.4)]:
+        point = bearing_point(head[0] + 0.25, -head[1] + 0.12)
+        u, v, _ = project(point, *head)
+        want = servo.pixel_to_pose(u, v, *head)
+        cu, cv, _ = project(point, *want)
+        assert abs(cu - WIDTH / 2) < 1e-6 and abs(cv - HEIGHT / 2) < 1e-6
+
+
+@pytest.mark.parametrize("latency_s", [0.0, 0.04, 0.15])
+def test_servo_converges_without_oscillating(latency_s):
+    world = HeadWorld(person=lambda t: bearing_point(0.45, -0.15), latency_s=latency_s)
+    servo = make(world, frame_latency_s=latency_s)
+    world.run(4.0, lambda obs: servo.update(obs, world.t_s))
+    du, dv = servo.error_px
+    assert abs(du) <= servo.cfg.centred_px and abs(dv) <= servo.cfg.centred_px
+    assert servo.centred(world.t_s)
+    pans = np.array([p for _, p, _ in world.head_log])
+    final = pans[-1]
+    # Approaches from one side: never past the final pan by more than a pixel's angle (no overshoot, no ringing).
+    assert pans.max() <= final + 1.0 / servo.focal_px
+    assert servo.retargets <= 4
+
+
+def test_a_wrong_latency_estimate_still_settles():
+    """Frames 0.15 s old treated as 0.02 s old: targets come from the wrong pose, the gating still stops ringing."""
+    world = HeadWorld(person=lambda t: bearing_point(-0.5, 0.1), latency_s=0.15)
+    servo = make(world, frame_latency_s=0.02)
+    world.run(6.0, lambda obs: servo.update(obs, world.t_s))
+    assert servo.centred(world.t_s)
+
+
+def test_servo_follows_a_person_who_steps_aside():
+    where = {"az": 0.2}
+    world = HeadWorld(person=lambda t: bearing_point(where["az"], 0.0))
+    servo = make(world)
+    world.run(3.0, lambda obs: servo.update(obs, world.t_s))
+    assert servo.centred(world.t_s)
+    where["az"] = -0.12  # a step to the robot's right
+    world.run(0.2, lambda obs: servo.update(obs, world.t_s))
+    assert not servo.centred(world.t_s)
+    world.run(3.0, lambda obs: servo.update(obs, world.t_s))
+    assert servo.centred(world.t_s)
+    assert abs(world.pose["head_pan"] - (-0.12)) < 0.05
+
+
+def test_a_slowly_walking_person_stays_near_the_centre():
+    world = HeadWorld(person=lambda t: bearing_point(-0.6 + 0.12 * t, 0.0))
+    servo = make(world)
+    errors = []
+    world.run(2.0, lambda obs: servo.update(obs, world.t_s))
+    world.run(6.0, lambda obs: (servo.update(obs, world.t_s), errors.append(servo.error_px[0])))
+    assert max(abs(e) for e in errors) < 15.0
+    assert abs(world.pose["head_pan"] - (-0.6 + 0.12 * world.t_s)) < 0.1
+
+
+def test_frames_while_the_head_moves_are_not_used():
+    world = HeadWorld(person=lambda t: bearing_point(0.4, 0.0), blind_while_moving=False)
+    servo = make(world)
+    world.run(3.0, lambda obs: servo.update(obs, world.t_s))
+    assert servo.skipped_moving > 0 and servo.centred(world.t_s)
+
+
+def test_lost_for_counts_from_the_last_sighting_and_reset_forgets():
+    present = {"on": True}
+    world = HeadWorld(person=lambda t: bearing_point(0.1, 0.0) if present["on"] else None)
+    servo = make(world)
+    assert servo.lost_for_s(world.t_s) == math.inf
+    world.run(1.0, lambda obs: servo.update(obs, world.t_s))
+    assert servo.lost_for_s(world.t_s) < 0.1
+    present["on"] = False
+    world.run(1.5, lambda obs: servo.update(obs, world.t_s))
+    assert 1.4 <= servo.lost_for_s(world.t_s) <= 1.6
+    assert not servo.centred(world.t_s) or servo.lost_for_s(world.t_s) <= servo.cfg.lost_timeout_s
+    servo.reset(world.t_s)
+    assert servo.lost_for_s(world.t_s) == math.inf and servo.error_px is None
+
+
+def test_without_joint_states_the_servo_aims_from_its_own_target():
+    servo = HeadServo(load_config().search, (WIDTH, HEIGHT), lambda: {"head_pan": None, "head_tilt": None})
+    assert servo.request(0.0) == {"head_pan": 0.0, "head_tilt": 0.0}
+    servo.update(HumanObservation(frame=0, stamp=0.0, detected=True, bbox=[100, 40, 20, 40],
+                                  centroid=[WIDTH / 2 + 40, HEIGHT / 2]), 1.0)
+    assert servo.request(1.0)["head_pan"] < -0.1
+
+
+def test_targets_stay_within_the_joint_limits():
+    world = HeadWorld(person=lambda t: bearing_point(2.0, 0.0, 3.0))  # beyond the pan range
+    servo = make(world)
+    world.arbiter.release("test")
+    servo.aim(1.2, 0.0)
+    world.arbiter.claim("test", Channel.HEAD, servo.request)
+    world.run(4.0, lambda obs: servo.update(obs, world.t_s))
+    pan, tilt = servo.target
+    assert pan == pytest.approx(1.2) and -0.5 <= tilt <= 0.6

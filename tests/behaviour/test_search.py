@@ -1,0 +1,134 @@
+"""Human search on a fake clock: the sweep covers the head's range, the base turns after an empty sweep,
+a person found is centred and handed to interaction, a person lost is searched for again."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from common.config import load_config
+from common.joints import BY_NAME
+from common.modes import BehaviourName
+from motion_cpu.actuation.arbiter import Channel
+from motion_cpu.behaviour.search import TRACKING, TURNING, SearchBehaviour, sweep_points, turn_duration_s
+from tests.behaviour.head_world import HEIGHT, WIDTH, HeadWorld, bearing_point
+
+
+def make(world: HeadWorld, **changes) -> SearchBehaviour:
+    cfg = dataclasses.replace(load_config().search, **changes)
+    search = SearchBehaviour(cfg, world.ctx, (WIDTH, HEIGHT))
+    search.enter(world.t_s)
+    return search
+
+
+def run(world: HeadWorld, search: SearchBehaviour, duration_s: float, until=None):
+    return world.run(duration_s, search.on_human, search.tick, until)
+
+
+def time_near(world: HeadWorld, point: tuple[float, float], tol_rad: float = 0.03) -> float:
+    """Total time (s) the head spent within ``tol_rad`` of a (pan, tilt) point."""
+    log = np.array(world.head_log)
+    near = (np.abs(log[:, 1] - point[0]) <= tol_rad) & (np.abs(log[:, 2] - point[1]) <= tol_rad)
+    return float(near.sum()) / world.command_rate_hz
+
+
+def test_sweep_points_cover_the_pan_range_and_zig_zag_in_tilt():
+    cfg = load_config().search
+    points = sweep_points(cfg)
+    pans = [p for p, _ in points]
+    pan = BY_NAME["head_pan"]
+    assert pans[0] == pytest.approx(pan.lower_rad) and pans[-1] == pytest.approx(pan.upper_rad)
+    assert max(np.diff(pans)) <= cfg.sweep_pan_step_rad + 1e-9
+    assert {t for _, t in points} == set(cfg.sweep_tilt_rad)
+    # Neighbouring views overlap: the pan step is smaller than the camera's field of view.
+    assert cfg.sweep_pan_step_rad < np.radians(cfg.camera_hfov_deg)
+
+
+def test_an_empty_sweep_dwells_at_every_point_then_the_base_turns():
+    world = HeadWorld()
+    search = make(world)
+    cfg = search.cfg
+    run(world, search, 30.0, until=lambda _: search.phase == TURNING)
+    assert search.phase == TURNING and search.sweeps == 1
+    assert world.event_names() == ["base_turn"]
+    for point in search.points:
+        assert time_near(world, point) >= cfg.dwell_s - 0.02, point
+    # Nothing moved the wheels during the sweep.
+    assert all(r == 0.0 and l == 0.0 for _, r, l in world.wheels)
+    assert world.arbiter.owner(Channel.BASE) == "search"
+
+
+def test_the_turn_drives_the_wheels_in_opposite_senses_for_the_turn_angle_then_sweeps_again():
+    world = HeadWorld()
+    search = make(world)
+    run(world, search, 30.0, until=lambda _: search.phase == TURNING)
+    t_turn = world.t_s
+    run(world, search, 10.0, until=lambda _: search.phase != TURNING)
+    assert search.phase == "sweeping" and world.arbiter.owner(Channel.BASE) is None
+    run(world, search, 2.0)  # the wheels ramp down after the release
+    wheels = np.array([w for w in world.wheels if w[0] >= t_turn])
+    assert wheels[:, 1].max() > 0.9 * search.cfg.base_turn_wheel_rad_s  # + turn: the right wheel forward
+    assert np.allclose(wheels[:, 1], -wheels[:, 2])
+    # The base yaw the wheels give (integrated) is the configured turn, within the ramps' rounding.
+    cfg = search.cfg
+    dt = 1.0 / world.command_rate_hz
+    yaw = np.sum((wheels[:, 1] - wheels[:, 2]) * cfg.wheel_radius_m / cfg.wheel_track_m) * dt
+    assert yaw == pytest.approx(cfg.base_turn_rad, rel=0.1)
+    assert abs(wheels[-1, 1]) < 1e-6
+    assert turn_duration_s(cfg) > 0
+
+
+def test_a_person_in_view_is_found_centred_and_handed_to_interaction():
+    world = HeadWorld(person=lambda t: bearing_point(0.3, -0.1) if t > 1.0 else None)
+    search = make(world)
+    suggestion = run(world, search, 12.0, until=lambda s: s is not None)
+    assert suggestion is not None and suggestion.behaviour == BehaviourName.INTERACTION
+    assert "centred" in suggestion.reason
+    du, dv = search.servo.error_px
+    assert max(abs(du), abs(dv)) <= search.cfg.centred_px
+    assert search.phase == TRACKING and "person_found" in world.event_names()
+    assert "base_turn" not in world.event_names()
+    assert search.summary()["phase"] == "tracking"
+
+
+def test_a_person_outside_the_first_view_is_found_by_the_sweep():
+    # 1.0 rad to the robot's right: outside the view at pan 0 (half field of view 0.52 rad).
+    world = HeadWorld(person=lambda t: bearing_point(-1.0, 0.0))
+    search = make(world)
+    suggestion = run(world, search, 20.0, until=lambda s: s is not None)
+    assert suggestion is not None
+    assert world.pose["head_pan"] == pytest.approx(-1.0, abs=0.05)
+
+
+def test_a_person_who_leaves_is_lost_and_searched_for_again():
+    present = {"on": True}
+    world = HeadWorld(person=lambda t: bearing_point(0.2, 0.0) if present["on"] else None)
+    search = make(world)
+    assert run(world, search, 10.0, until=lambda s: s is not None) is not None
+    present["on"] = False
+    run(world, search, search.cfg.lost_timeout_s + 0.5)
+    assert "person_lost" in world.event_names() and search.phase == "sweeping"
+    # The new sweep starts where the person was last seen (the nearest dwell point).
+    nearest = min(search.points, key=lambda p: abs(p[0] - 0.2))
+    assert search.points[search._order[0]] == nearest
+    present["on"] = True
+    assert run(world, search, 15.0, until=lambda s: s is not None) is not None
+    assert world.event_names().count("person_found") == 2
+
+
+def test_exit_releases_every_channel_and_ticks_do_nothing_after():
+    world = HeadWorld()
+    search = make(world)
+    run(world, search, 30.0, until=lambda _: search.phase == TURNING)
+    search.exit(world.t_s)
+    assert world.arbiter.owners() == {ch.value: None for ch in Channel}
+    assert search.tick(world.t_s + 1.0) is None
+
+
+def test_no_base_turn_when_disabled():
+    world = HeadWorld()
+    search = make(world, base_turn_rad=0.0)
+    run(world, search, 25.0)
+    assert search.sweeps >= 2 and "base_turn" not in world.event_names()
+    assert world.arbiter.owner(Channel.BASE) is None
