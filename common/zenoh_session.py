@@ -1,4 +1,4 @@
-"""The one way every process and tool opens Zenoh: peer mode, no multicast scouting, explicit endpoints.
+"""The one way every process and tool opens Zenoh: no multicast scouting, explicit endpoints, auth when configured.
 
 Lease and connect-retry are tuned so a lost peer is noticed in about 1 s and a returning
 one reconnects in ~100-200 ms (docs/architecture.md, "Zenoh").
@@ -8,26 +8,97 @@ from __future__ import annotations
 import json
 import logging
 import threading
+from pathlib import Path
 from typing import Callable, TypeVar
 
 import zenoh
 
 from common.config.network import ZenohConfig
-from common.errors import BusError, MessageError
+from common.errors import BusError, ConfigError, MessageError
 from common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
 M = TypeVar("M")
 
 
-def zenoh_config(cfg: ZenohConfig, *, listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
-    """A zenoh.Config for this project: peer, multicast scouting off, the given endpoints only."""
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
+def _path(key: str, value: str, *, private: bool = False, user: str = "") -> str:
+    """A configured file, expanded and checked readable (and, for a secret, by its owner only): one clear line if not."""
+    p = Path(value.replace("{user}", user)).expanduser()
+    try:
+        mode = p.stat().st_mode
+        with p.open("rb"):
+            pass
+    except FileNotFoundError:
+        raise ConfigError(f"config [zenoh] {key} = {value!r}: {p} does not exist") from None
+    except OSError as err:
+        raise ConfigError(f"config [zenoh] {key} = {value!r}: {p} cannot be read ({err.strerror})") from None
+    if private and mode & 0o077:
+        raise ConfigError(f"config [zenoh] {key} = {value!r}: {p} is readable by others (mode {mode & 0o777:o}); "
+                          f"chmod 600 it")
+    return str(p)
+
+
+def _password(cfg: ZenohConfig) -> str:
+    path = _path("password_file", cfg.password_file, private=True, user=cfg.user)
+    lines = Path(path).read_text(encoding="utf-8", errors="replace").splitlines()
+    if not lines or not lines[0].strip():
+        raise ConfigError(f"config [zenoh] password_file = {cfg.password_file!r}: {path} is empty")
+    return lines[0].strip()
+
+
+def _base(cfg: ZenohConfig, client: bool) -> zenoh.Config:
+    """The listening process starts from the access-control file when one is configured; the rest from defaults."""
+    if client or not cfg.acl_file:
+        return zenoh.Config()
+    path = _path("acl_file", cfg.acl_file)
+    try:
+        conf = zenoh.Config.from_file(path)
+        acl = json.loads(conf.get_json("access_control"))
+    except (zenoh.ZError, ValueError) as err:
+        raise ConfigError(f"config [zenoh] acl_file = {cfg.acl_file!r}: not a valid Zenoh JSON5 config ({err})") from None
+    if not isinstance(acl, dict) or acl.get("enabled") is not True:
+        raise ConfigError(f"config [zenoh] acl_file = {cfg.acl_file!r}: has no access_control with enabled: true")
+    return conf
+
+
+def _security(conf: zenoh.Config, cfg: ZenohConfig, client: bool, listen: list[str], connect: list[str]) -> None:
+    """User/password and TLS settings (docs/security.md); nothing is set when none is configured."""
+    if cfg.authenticated:
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(cfg.user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(_password(cfg)))
+    if cfg.users_file and not client:
+        conf.insert_json5("transport/auth/usrpwd/dictionary_file",
+                          json.dumps(_path("users_file", cfg.users_file, private=True)))
+    elif cfg.authenticated and not client:
+        raise ConfigError("config [zenoh] users_file = '': a listening process with credentials refuses every "
+                          "connecting process without a user:password dictionary")
+    tls_out = [ep for ep in connect if ep.startswith("tls/")]
+    tls_in = [ep for ep in listen if ep.startswith("tls/")]
+    if cfg.tls_ca_file:
+        conf.insert_json5("transport/link/tls/root_ca_certificate", json.dumps(_path("tls_ca_file", cfg.tls_ca_file)))
+    elif tls_out:
+        raise ConfigError(f"config [zenoh] tls_ca_file = '': needed to verify {tls_out[0]}")
+    if tls_in:
+        if not cfg.tls_cert_file:
+            raise ConfigError(f"config [zenoh] tls_cert_file = '': listening on {tls_in[0]} needs a certificate and key")
+        conf.insert_json5("transport/link/tls/listen_certificate", json.dumps(_path("tls_cert_file", cfg.tls_cert_file)))
+        conf.insert_json5("transport/link/tls/listen_private_key",
+                          json.dumps(_path("tls_key_file", cfg.tls_key_file, private=True)))
+
+
+def zenoh_config(cfg: ZenohConfig, *, listen: list[str] | None = None, connect: list[str] | None = None,
+                 client: bool = False, connect_timeout_ms: int = -1) -> zenoh.Config:
+    """A zenoh.Config for this project: multicast scouting off, the given endpoints only, auth/TLS/ACL when configured.
+
+    ``client``: a Zenoh client of the entry (which routes for it and enforces the ACL); else a peer.
+    """
+    conf = _base(cfg, client)
+    conf.insert_json5("mode", '"client"' if client else '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("scouting/gossip/enabled", "true")
-    # Listen only where asked: a default zenoh peer would listen on every interface.
-    conf.insert_json5("listen/endpoints", json.dumps(list(listen) if listen else ["tcp/127.0.0.1:0"]))
+    # Listen only where asked: a default zenoh peer would listen on every interface. A client listens nowhere.
+    listen = [] if client else (list(listen) if listen else ["tcp/127.0.0.1:0"])
+    conf.insert_json5("listen/endpoints", json.dumps(listen))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect or [])))
     conf.insert_json5("transport/link/tx/lease", str(cfg.lease_ms))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
@@ -37,13 +108,19 @@ def zenoh_config(cfg: ZenohConfig, *, listen: list[str] | None = None, connect: 
         "period_max_ms": cfg.retry_period_max_ms,
         "period_increase_factor": 1.5,
     }))
-    conf.insert_json5("connect/timeout_ms", "-1")
+    conf.insert_json5("connect/timeout_ms", str(int(connect_timeout_ms)))
     conf.insert_json5("connect/exit_on_failure", "false")
+    _security(conf, cfg, client, listen, list(connect or []))
     return conf
 
 
-def open_session(cfg: ZenohConfig, *, role: str = "connect", extra_listen: list[str] | None = None) -> zenoh.Session:
-    """Open a session: ``role="listen"`` listens on the entry endpoint, ``"connect"`` connects to it."""
+def open_session(cfg: ZenohConfig, *, role: str = "connect", extra_listen: list[str] | None = None,
+                 connect_timeout_s: float | None = None) -> zenoh.Session:
+    """Open a session: ``role="listen"`` listens on the entry endpoint, ``"connect"`` connects to it.
+
+    With credentials (``zenoh.password_file``) a connecting process is a Zenoh client of the entry; it then
+    blocks until the entry accepts it, or ``connect_timeout_s`` passes (BusError).
+    """
     listen = list(cfg.listen) + list(extra_listen or [])
     connect: list[str] = []
     if role == "listen":
@@ -52,14 +129,22 @@ def open_session(cfg: ZenohConfig, *, role: str = "connect", extra_listen: list[
         connect = [cfg.entry]
     else:
         raise ValueError(f"role must be 'listen' or 'connect', not {role!r}")
+    client = role == "connect" and cfg.authenticated
+    timeout_ms = -1 if connect_timeout_s is None else max(1, int(connect_timeout_s * 1000))
+    conf = zenoh_config(cfg, listen=listen or None, connect=connect, client=client, connect_timeout_ms=timeout_ms)
     try:
-        return zenoh.open(zenoh_config(cfg, listen=listen or None, connect=connect))
+        return zenoh.open(conf)
     except zenoh.ZError as err:
         hint = ""
         if role == "listen":
             hint = (f" - is another hubot already listening on {cfg.entry}? Stop it, or choose another entry"
                     " endpoint with --connect / zenoh.entry")
-        raise BusError(f"cannot open the Zenoh session ({role} {listen or connect}): {err}{hint}") from None
+        elif client:
+            hint = (f" - is hubot-motion running there, and does it accept user {cfg.user!r} with the password in "
+                    f"zenoh.password_file{' and the certificate in zenoh.tls_ca_file' if cfg.tls_ca_file else ''}? "
+                    "(a refused login looks the same as no answer)")
+        where = listen if role == "listen" else connect
+        raise BusError(f"cannot open the Zenoh session ({role} {where}): {err}{hint}") from None
 
 
 class Inbox:

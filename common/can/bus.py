@@ -23,8 +23,18 @@ def _socketcan(cfg: CanConfig) -> can.BusABC:
 
 
 def _remote(cfg: CanConfig) -> can.BusABC:
+    """The hubot-canbus bridge, presenting its token (can.bridge_token_file) in the handshake."""
+    from common.can.remote import BridgeRefused, TokenMissing, TokenRemoteBus, read_token  # only remote clients
+
     try:
-        return can.Bus(interface="remote", channel=cfg.channel)
+        token = read_token(cfg.bridge_token_file)
+    except TokenMissing as err:
+        raise BusError(f"no CAN bridge answers at {cfg.channel}: {err} (`hubot up` starts it)") from None
+    try:
+        return TokenRemoteBus(cfg.channel, token)
+    except BridgeRefused as err:
+        raise BusError(f"the CAN bridge at {cfg.channel} refused this client ({err}): its token is not the one in "
+                       f"{cfg.bridge_token_file} (can.bridge_token_file) - do the bridge and this process share it?") from None
     except (OSError, can.CanError) as err:
         raise BusError(f"no CAN bridge answers at {cfg.channel} ({err}): start it with `hubot-canbus` "
                        f"(or `hubot up`, which starts it)") from None

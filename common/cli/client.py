@@ -15,8 +15,17 @@ from common.messages import Event, MotionState, parse_estop, parse_mode
 from common.zenoh_session import Inbox, alive_processes, get_one, open_session
 
 
+#: With credentials (zenoh.password_file) the client waits this long for the entry to accept it, then says why not.
+CONNECT_TIMEOUT_S = 5.0
+
+
 class NotRunning(HubotError):
     """The process a command needs does not answer."""
+
+
+def _open(cfg: Config) -> zenoh.Session:
+    """A session as the configured user (zenoh.user / zenoh.password_file: docs/security.md), or none."""
+    return open_session(cfg.zenoh, connect_timeout_s=CONNECT_TIMEOUT_S)
 
 
 def _motion_state(session: zenoh.Session, keys: KeySpace, timeout_s: float = 2.0) -> MotionState:
@@ -38,17 +47,21 @@ def _put_and_confirm(cfg: Config, key_of: Callable[[KeySpace], str], word: str,
                      took: Callable[[MotionState], bool], what: str, deadline_s: float) -> MotionState:
     """Put a word, then poll the state queryable until ``took`` (a refused or dropped put exits 0 silently)."""
     keys = KeySpace(cfg.zenoh.prefix)
-    session = open_session(cfg.zenoh)
+    session = _open(cfg)
     try:
         _wait_for_motion(session, keys)
-        session.put(key_of(keys), word, congestion_control=zenoh.CongestionControl.BLOCK)
+        # Operator commands go ahead of data: real-time priority, express (not batched), never dropped.
+        session.put(key_of(keys), word, congestion_control=zenoh.CongestionControl.BLOCK,
+                    priority=zenoh.Priority.REAL_TIME, express=True)
         end = time.monotonic() + deadline_s
         while True:
             state = _motion_state(session, keys)
             if took(state):
                 return state
             if time.monotonic() > end:
-                raise HubotError(f"{what} was sent but the state does not show it within {deadline_s} s")
+                who = f" (is user {cfg.zenoh.user!r} allowed to put {key_of(keys)} by the access control?)" \
+                    if cfg.zenoh.authenticated else ""
+                raise HubotError(f"{what} was sent but the state does not show it within {deadline_s} s{who}")
             time.sleep(0.05)
     finally:
         session.close()
@@ -69,7 +82,7 @@ def estop(cfg: Config, word: str, deadline_s: float = 3.0) -> MotionState:
 
 def get_state(cfg: Config) -> MotionState:
     keys = KeySpace(cfg.zenoh.prefix)
-    session = open_session(cfg.zenoh)
+    session = _open(cfg)
     try:
         _wait_for_motion(session, keys)
         return _motion_state(session, keys)
@@ -80,7 +93,7 @@ def get_state(cfg: Config) -> MotionState:
 def status(cfg: Config) -> dict:
     """Liveliness of every process and each one's state (None where it does not answer)."""
     keys = KeySpace(cfg.zenoh.prefix)
-    session = open_session(cfg.zenoh)
+    session = _open(cfg)
     try:
         time.sleep(0.3)  # let the liveliness tokens of peers met through gossip arrive
         alive = alive_processes(session, keys.alive_all, timeout_s=1.0)
@@ -105,7 +118,7 @@ def _format_event(event: Event) -> str:
 def print_events(cfg: Config, prefix: str = "") -> Iterator[None]:
     """Print each event on hubot/motion/events as one line while the context is open."""
     keys = KeySpace(cfg.zenoh.prefix)
-    session = open_session(cfg.zenoh)
+    session = _open(cfg)
     inbox = Inbox()
     try:
         inbox.subscribe(session, keys.motion_events, Event.decode, lambda e: print(prefix + _format_event(e), flush=True))
