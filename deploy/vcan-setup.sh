@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Create a SocketCAN virtual bus for hardware-in-loop tests: deploy/vcan-setup.sh [vcan0]
+# Create a SocketCAN virtual bus by hand: deploy/vcan-setup.sh [vcan0]
+# At boot, systemd-networkd does this from deploy/networkd/80-hubot-vcan0.netdev (deploy/install.sh hil).
 set -euo pipefail
 dev=${1:-vcan0}
 if ip link show "$dev" >/dev/null 2>&1; then

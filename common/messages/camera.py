@@ -6,6 +6,7 @@ for the simulation's camera, the wall clock or the video's own time for real sou
 """
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 
@@ -37,7 +38,11 @@ class CameraFrame:
     @classmethod
     def decode(cls, payload: bytes) -> "CameraFrame":
         """Parse a frame; raise MessageError naming what is wrong."""
+        if not isinstance(payload, (bytes, bytearray, memoryview)):
+            raise MessageError(f"CameraFrame: payload must be bytes, got {type(payload).__name__}")
         payload = bytes(payload)
+        if len(payload) > HEADER.size + MAX_PIXELS * 3:
+            raise MessageError(f"CameraFrame: payload of {len(payload)} bytes is larger than a {MAX_PIXELS}-pixel frame")
         if len(payload) < HEADER.size:
             raise MessageError(f"CameraFrame: {len(payload)} bytes is shorter than the {HEADER.size}-byte header")
         magic, version, channels, _, width, height, frame, stamp = HEADER.unpack_from(payload)
@@ -47,6 +52,8 @@ class CameraFrame:
             raise MessageError(f"CameraFrame: version {version} is not supported (expected {VERSION})")
         if channels != 3 or width == 0 or height == 0 or width * height > MAX_PIXELS:
             raise MessageError(f"CameraFrame: bad geometry {width}x{height}x{channels}")
+        if not math.isfinite(stamp):
+            raise MessageError(f"CameraFrame: stamp {stamp} is not a finite number")
         want = HEADER.size + width * height * channels
         if len(payload) != want:
             raise MessageError(f"CameraFrame: {len(payload)} bytes, expected {want} for {width}x{height}")

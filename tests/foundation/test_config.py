@@ -37,7 +37,7 @@ def test_environment_names_the_file(tmp_path):
     ("ssga1.population=ten", ["[ssga1]", "population", "ten", "integer"]),
     (f"zenoh.entry=tcp/{ANY_V4}:7447", ["[zenoh]", "entry", "wildcard"]),
     (f"zenoh.entry=tcp/[{ANY_V6}]:7447", ["[zenoh]", "entry", "wildcard"]),
-    (f"can.bridge_host={ANY_V4}", ["[can]", "bridge_host", "authentication"]),
+    (f"can.bridge_host={ANY_V4}", ["[can]", "bridge_host", "wildcard"]),
     ("motion.mode=dance", ["[motion]", "mode", "dance", "imitation"]),
     ("nosuch.key=1", ["unknown section", "nosuch"]),
     ("can.nosuch=1", ["unknown key", "nosuch", "bitrate"]),
@@ -82,8 +82,54 @@ def test_shipped_reference_is_the_defaults():
 
 
 def test_cli_rejects_a_bad_flag_with_one_line():
-    out = subprocess.run([sys.executable, "-m", "common.cli.hubot", "config", "check", "--set", "can.bitrate=0"],
+    out = subprocess.run([sys.executable, "-m", "hubot.cli", "config", "check", "--set", "can.bitrate=0"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
     assert "error: config [can] bitrate = 0" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+#: Every spelling of "all interfaces" a resolver or Zenoh accepts; each must be refused.
+WILDCARD_ENTRIES = [
+    "tcp/0:7447", "tcp/0.0.0.0:7447", "tcp/0.0.0.0", "tcp/[::]:7447", "tcp/:::7447", "tcp/[::ffff:0.0.0.0]:7447",
+    "tcp/[0:0:0:0:0:0:0:0]", "tcp/[0:0:0:0:0:0:0:0]:7447", "tcp/0x0:7447", "tcp/0.0:7447", "tcp/00:7447",
+    "tcp/:7447", "tcp/[]:7447", "udp/0.0.0.0:7447", "tls/[::]:7447", "tcp/0.0.0.0:7447#iface=eth0",
+    "tcp/[::%eth0]:7447",
+]
+WILDCARD_HOSTS = ["0", "0.0.0.0", "::", "[::]", "", " ", "::ffff:0.0.0.0", "0x0", "0:0:0:0:0:0:0:0"]
+
+
+@pytest.mark.parametrize("entry", WILDCARD_ENTRIES)
+def test_hubot_config_check_rejects_every_wildcard_entry(entry, capsys):
+    from hubot.cli import main as hubot_main
+    for key in ("zenoh.entry", "zenoh.listen"):
+        value = f'"{entry}"' if key == "zenoh.entry" else f'["tcp/127.0.0.1:7448", "{entry}"]'
+        with pytest.raises(SystemExit) as info:
+            hubot_main(["config", "check", "--set", f"{key}={value}"])
+        err = capsys.readouterr().err
+        assert info.value.code == 2 and err.count("\n") == 1, err
+        assert "wildcard" in err and entry in err and "[zenoh]" in err, err
+
+
+@pytest.mark.parametrize("host", WILDCARD_HOSTS)
+def test_hubot_config_check_rejects_every_wildcard_bridge_host(host, capsys):
+    from hubot.cli import main as hubot_main
+    with pytest.raises(SystemExit) as info:
+        hubot_main(["config", "check", "--set", f'can.bridge_host="{host}"'])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.count("\n") == 1, err
+    assert "[can] bridge_host" in err and "wildcard" in err, err
+
+
+@pytest.mark.parametrize("entry", ["tcp/127.0.0.1:7447", "tcp/[::1]:7447", "tcp/10.0.0.2:7447", "tcp/localhost:7447",
+                                   "tls/10.0.0.2:7447", "tcp/127.0.0.1:7447#iface=lo", "unixsock-stream//run/hubot.sock"])
+def test_concrete_entries_are_accepted(entry):
+    assert load_config(overrides=[f'zenoh.entry="{entry}"'], environ={}).zenoh.entry == entry
+
+
+@pytest.mark.parametrize("entry", ["tcp/127.0.0.1", "tcp/127.0.0.1:http", "tcp/127.0.0.1:70000", "carrier/1.2.3.4:1",
+                                   "tcp/[::1:7447"])
+def test_malformed_entries_give_one_line(entry):
+    with pytest.raises(ConfigError) as info:
+        load_config(overrides=[f'zenoh.entry="{entry}"'], environ={})
+    assert "\n" not in str(info.value) and "must look like" in str(info.value)

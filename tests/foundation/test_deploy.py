@@ -1,9 +1,13 @@
-"""The deploy files name real console scripts and a config that loads."""
+"""The deploy files: units that systemd accepts and sandboxes, real console scripts, a config that loads."""
 from __future__ import annotations
 
 import configparser
+import re
+import shutil
 import subprocess
 import sys
+
+import pytest
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -13,23 +17,87 @@ else:  # pragma: no cover
 from common.config import load_config
 from helpers import REPO
 
-UNITS = sorted((REPO / "deploy" / "systemd").glob("*.service"))
+SYSTEMD = REPO / "deploy" / "systemd"
+UNITS = sorted(SYSTEMD.glob("*.service"))
+#: The goal the issue sets: `systemd-analyze security` exposure at most this for every unit.
+MAX_EXPOSURE = 2.5
+ANALYZE = shutil.which("systemd-analyze")
+needs_analyze = pytest.mark.skipif(ANALYZE is None, reason="systemd-analyze is not installed here")
+
+
+def _ini(path) -> configparser.ConfigParser:
+    ini = configparser.ConfigParser(strict=False, interpolation=None, delimiters=("=",))
+    ini.optionxform = str  # systemd keys are case-sensitive
+    ini.read(path)
+    return ini
+
+
+def _staged(tmp_path):
+    """The units copied with ExecStart pointing at a stub (verify checks the binary exists; it is not installed here)."""
+    stub = tmp_path / "stub"
+    stub.write_text("#!/bin/sh\n")
+    stub.chmod(0o755)
+    for unit in [*UNITS, SYSTEMD / "hubot.target"]:
+        text = re.sub(r"/opt/hubot/venv/bin/[\w-]+", str(stub), unit.read_text())
+        (tmp_path / unit.name).write_text(text)
+    return sorted(p for p in tmp_path.iterdir() if p.suffix in (".service", ".target"))
 
 
 def test_every_unit_runs_an_installed_console_script_with_the_robot_config():
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
     assert len(UNITS) >= 4
     for unit in UNITS:
-        ini = configparser.ConfigParser(strict=False, interpolation=None)
-        ini.read(unit)
-        exec_start = ini["Service"]["ExecStart"].split()
-        if unit.stem == "hubot-vcan":
-            assert exec_start[0].endswith("deploy/vcan-setup.sh")
-            continue
+        service = _ini(unit)["Service"]
+        exec_start = service["ExecStart"].split()
         binary = exec_start[0].rsplit("/", 1)[1]
         assert binary == unit.stem and binary in scripts, unit.name
         assert exec_start[1:] == ["--config", "/etc/hubot/hubot.toml"]
-        assert ini["Service"]["KillSignal"] == "SIGTERM"
+        assert service["KillSignal"] == "SIGTERM"
+
+
+def test_every_unit_is_supervised_like_hubot_up():
+    """Readiness, a watchdog, restart on failure with a start limit, part of hubot.target."""
+    for unit in UNITS:
+        ini = _ini(unit)
+        s, u = ini["Service"], ini["Unit"]
+        assert s["Type"] == "notify" and s["NotifyAccess"] == "main", unit.name
+        assert float(s["WatchdogSec"]) > 0 and s["Restart"] == "on-failure", unit.name
+        assert int(u["StartLimitBurst"]) >= 1 and float(u["StartLimitIntervalSec"]) > 0, unit.name
+        assert u["PartOf"] == "hubot.target" and ini["Install"]["WantedBy"] == "hubot.target", unit.name
+        assert s["RestartPreventExitStatus"] == "2", unit.name  # a clear error we raised: restarting cannot fix it
+        families = s["RestrictAddressFamilies"].split()
+        assert "AF_UNIX" in families, unit.name  # the notify socket
+        if unit.stem in ("hubot-motion", "hubot-sim"):
+            assert "AF_CAN" in families, unit.name
+    assert _ini(SYSTEMD / "hubot.target")["Install"]["WantedBy"] == "multi-user.target"
+
+
+@needs_analyze
+def test_systemd_analyze_verify_is_clean(tmp_path):
+    staged = _staged(tmp_path)
+    out = subprocess.run([ANALYZE, "verify", *map(str, staged)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and not out.stderr.strip() and not out.stdout.strip(), out.stdout + out.stderr
+
+
+@needs_analyze
+@pytest.mark.parametrize("unit", [u.name for u in UNITS])
+def test_systemd_analyze_security_exposure_is_low(unit, tmp_path):
+    staged = {p.name: p for p in _staged(tmp_path)}
+    out = subprocess.run([ANALYZE, "security", "--offline=yes", str(staged[unit])],
+                         capture_output=True, text=True, timeout=120)
+    match = re.search(r"Overall exposure level for \S+: (\d+\.\d+)", out.stdout + out.stderr)
+    assert match, out.stdout + out.stderr
+    assert float(match.group(1)) <= MAX_EXPOSURE, f"{unit}: exposure {match.group(1)}\n{out.stdout}"
+
+
+def test_vcan_comes_up_at_boot_through_systemd_networkd():
+    netdev = _ini(REPO / "deploy" / "networkd" / "80-hubot-vcan0.netdev")
+    assert netdev["NetDev"]["Kind"] == "vcan" and netdev["NetDev"]["Name"] == "vcan0"
+    network = _ini(REPO / "deploy" / "networkd" / "80-hubot-vcan0.network")
+    assert network["Match"]["Name"] == "vcan0" and network["Link"]["RequiredForOnline"] == "no"
+    can0 = _ini(REPO / "deploy" / "networkd" / "80-hubot-can0.network")
+    cfg = load_config(REPO / "deploy" / "hubot.robot.toml", environ={})
+    assert can0["CAN"]["BitRate"] == f"{cfg.can.bitrate // 1_000_000}M"
 
 
 def test_robot_config_loads_and_targets_socketcan():
