@@ -18,7 +18,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(REPO), str(REPO / "tests"), str(REPO / "tests" / "foundation")]
 
 from common.can import protocol as proto  # noqa: E402
-from common.joints import JOINTS  # noqa: E402
+from common.joints import JOINTS, WHEELS  # noqa: E402
 from helpers import wait_for  # noqa: E402
 from stack import Stack  # noqa: E402
 from test_failures import hold_latencies  # noqa: E402
@@ -35,7 +35,8 @@ def one_round(tmp: Path) -> tuple[list[float], dict[str, float]]:
         window = stack.monitor.decoded(t0)
         span = window[-1][0] - window[0][0]
         rates = {kind: sum(1 for _, f in window if type(f).__name__ == kind) / span
-                 for kind in ("JointCommandFrame", "JointStateFrame", "HeartbeatFrame")}
+                 for kind in ("JointCommandFrame", "WheelCommandFrame", "JointStateFrame", "WheelStateFrame",
+                              "HeartbeatFrame", "EStopFrame")}
         stack.procs["motion"].kill9()
         wait_for(lambda: len(hold_latencies(stack.monitor.decoded())) == len(JOINTS), 10, "every servo to hold")
         servo_side = [s["hold_after_ms"] for s in stack.state("sim")["servos"].values()]
@@ -70,7 +71,7 @@ def main() -> int:
     total = sum(fps.values())
     load = total * 135 / 1_000_000
     result = {
-        "rounds": args.rounds, "servos": len(JOINTS),
+        "rounds": args.rounds, "servos": len(JOINTS), "wheels": len(WHEELS),
         "hold_ms": summary(holds), "servo_hold_ms": summary(servo_holds),
         "frames_per_s": fps, "frames_per_s_total": total, "bus_load_at_1mbit": load,
     }

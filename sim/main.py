@@ -8,13 +8,13 @@ import sys
 import threading
 import time
 
-import can
 import pybullet as p
 
 from common.cli.flags import add_common_flags
-from common.cli.process import load_or_die, run_process
+from common.cli.process import beat, load_or_die, run_process
 from common.config import Config
 from common.can.bus import open_bus
+from common.can.io import Every, FixedRateLoop, Receiver, Sender
 from common.joints import JOINTS
 from common.keys import KeySpace
 from common.messages import CameraFrame, SimState, SimTruth
@@ -23,49 +23,6 @@ from sim.robot import SimRobot
 from sim.servo_bank import ServoBank
 
 log = logging.getLogger("hubot.sim")
-
-
-class Every:
-    """A fixed-rate schedule on the monotonic clock: ``due(now)`` is true once per period."""
-
-    def __init__(self, rate_hz: float, now_s: float) -> None:
-        self.period_s = 1.0 / rate_hz
-        self.next_s = now_s
-
-    def due(self, now_s: float) -> bool:
-        if now_s < self.next_s:
-            return False
-        self.next_s += self.period_s
-        if self.next_s < now_s:  # fell behind by more than a period: do not burst to catch up
-            self.next_s = now_s + self.period_s
-        return True
-
-
-class CanReceiver:
-    """Reads the bus on its own thread and hands every frame to the servo bank."""
-
-    def __init__(self, bus: can.BusABC, bank: ServoBank) -> None:
-        self.bus, self.bank = bus, bank
-        self.running = True
-        self.errors = 0
-        self.thread = threading.Thread(target=self._run, name="can-rx", daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        while self.running:
-            try:
-                msg = self.bus.recv(timeout=0.1)
-            except (can.CanError, OSError) as err:
-                self.errors += 1
-                log.error("CAN receive failed: %s", err)
-                time.sleep(0.1)
-                continue
-            if msg is not None:
-                self.bank.handle(msg, time.monotonic())
-
-    def stop(self) -> None:
-        self.running = False
-        self.thread.join(timeout=2.0)
 
 
 class Sim:
@@ -92,29 +49,21 @@ class Sim:
         self.truth_pub = self.session.declare_publisher(self.keys.sim_truth)
         self.camera_pub = self.session.declare_publisher(self.keys.sim_camera)
         self.queryable = self.session.declare_queryable(self.keys.sim_state, self._on_state_query)
-        self.rx = CanReceiver(self.bus, self.bank)
+        self.tx = Sender(self.bus, "sim-tx")
+        self.rx = Receiver(self.bus, self.bank.handle, "sim-rx")
         stack.callback(self.rx.stop)
         self.sim_time_s = 0.0
         self.camera_frames = 0
-        self.send_errors = 0
         self.rtf = 1.0
         self.last_truth: dict = {}
-
-    def _send(self, frames: list[can.Message]) -> None:
-        for msg in frames:
-            try:
-                self.bus.send(msg)
-            except (can.CanError, OSError) as err:
-                self.send_errors += 1
-                if self.send_errors in (1, 10, 100) or self.send_errors % 1000 == 0:
-                    log.error("CAN send failed (%d so far): %s", self.send_errors, err)
 
     def _on_state_query(self, query) -> None:
         c = self.bank.counters
         state = SimState(sim_time_s=round(self.sim_time_s, 4), real_time_factor=round(self.rtf, 3),
-                         estop=self.bank.estop, servos=self.bank.summary(), rejected_frames=c.rejected,
+                         estop=self.bank.estop, servos=self.bank.summary(), rejected_frames=c.rejected + c.refused,
                          frames_received=c.frames, camera_frames=self.camera_frames,
-                         scene=self.world.describe() if self.world else {}, stamp=time.time())
+                         scene=dict(self.world.describe() if self.world else {}, base=self.robot.base_pose(),
+                                    can=self.bank.bus_report()), stamp=time.time())
         query.reply(self.keys.sim_state, state.encode())
 
     def run(self) -> None:
@@ -126,35 +75,32 @@ class Sim:
         # The camera is part of the simulated world: it runs on sim time, so a sim that falls
         # behind real time shows the world at its own pace instead of slowing it down on screen.
         camera_every = Every(self.cfg.sim.camera_rate_hz, 0.0)
-        next_step = t0
         log.info("simulation running at %.0f Hz", self.cfg.sim.physics_rate_hz)
-        while not self.stop.is_set():
-            now = time.monotonic()
+        # Far behind (a loaded machine): drop the debt rather than race.
+        for now in FixedRateLoop(self.cfg.sim.physics_rate_hz, self.stop, max_lag_s=0.25):
+            beat()  # the service manager's watchdog: fed while this loop runs
             pos, vel = self.robot.read()
             self.bank.tick(now, pos)
             target, vmax = self.bank.setpoints()
             self.robot.command(target, vmax)
+            self.robot.command_wheels(self.bank.wheel_setpoints())
             if self.world is not None:
                 self.world.step(self.sim_time_s)
             p.stepSimulation(physicsClientId=self.client)
+            wheels = self.robot.read_wheels()
+            self.robot.drive_base(dt, wheels)  # the base turns; the head camera rides on it
             self.sim_time_s += dt
             changed = self.bank.take_changed()
             if changed:
-                self._send(self.bank.state_frames(pos, vel, only=changed))
+                self.tx.send_all(self.bank.state_frames(pos, vel, only=changed, wheel_velocities=wheels))
             if state_every.due(now):
-                self._send(self.bank.state_frames(pos, vel))
+                self.tx.send_all(self.bank.state_frames(pos, vel, wheel_velocities=wheels))
             if hb_every.due(now):
-                self._send(self.bank.heartbeat_frames())
+                self.tx.send_all(self.bank.heartbeat_frames())
             if self.world is not None and camera_every.due(self.sim_time_s):
                 self._publish_camera()
             if truth_every.due(now) and self.world is None:  # with a camera, truth goes out per frame
                 self._publish_truth(pos)
-            next_step += dt
-            delay = next_step - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            elif delay < -0.25:  # far behind (a loaded machine): drop the debt rather than race
-                next_step = time.monotonic()
             elapsed = time.monotonic() - t0
             self.rtf = self.sim_time_s / elapsed if elapsed > 0 else 1.0
 
@@ -174,7 +120,8 @@ class Sim:
                          end_effectors=self.robot.end_effectors(),
                          joints={j.name: round(float(x), 5) for j, x in zip(JOINTS, pos)},
                          frame=self.last_truth.get("frame", -1), glove=self.last_truth.get("glove"),
-                         person_bbox=self.last_truth.get("person_bbox"), gesture=self.last_truth.get("gesture"))
+                         person_bbox=self.last_truth.get("person_bbox"), gesture=self.last_truth.get("gesture"),
+                         person=self.last_truth.get("person"))
         self.truth_pub.put(truth.encode())
 
 

@@ -1,7 +1,8 @@
 """Encode and decode servo frames with the DBC file ``hubot.dbc``, the single source of truth.
 
-Frame IDs (classic CAN, 11-bit): EStop 0x001; JointState 0x180+node; JointCommand
-0x200+node; Heartbeat 0x700+node. See docs/can.md.
+Frame IDs (classic CAN, 11-bit): EStop 0x001; JointState/WheelState 0x180+node;
+JointCommand/WheelCommand 0x200+node; Heartbeat 0x700+node. Nodes 1-12 are joint servos,
+13-14 the drive wheels. Commands and the EStop carry the controller ``Session``. See docs/can.md.
 """
 from __future__ import annotations
 
@@ -15,13 +16,19 @@ import can
 import cantools
 
 from common.errors import CanFrameError
-from common.joints import BY_NODE
+from common.joints import JOINTS, WHEELS, Joint
 
 DBC_PATH = Path(__file__).with_name("hubot.dbc")
 ESTOP_ID = 0x001
 STATE_BASE = 0x180
 COMMAND_BASE = 0x200
 HEARTBEAT_BASE = 0x700
+
+#: Every node on the bus: the joint servos and the two wheels.
+BUS_NODES: dict[int, Joint] = {j.node_id: j for j in (*JOINTS, *WHEELS)}
+WHEEL_NODES = frozenset(w.node_id for w in WHEELS)
+#: Session 0 means "none": a controller never uses it and a servo never adopts it.
+NO_SESSION = 0
 
 #: Heartbeat ``State`` values.
 HB_BOOT, HB_OPERATIONAL, HB_WATCHDOG_HOLD, HB_ESTOP = 0, 1, 2, 3
@@ -34,12 +41,31 @@ class JointCommandFrame:
     position_rad: float
     max_velocity_rad_s: float
     counter: int
+    session: int
+
+
+@dataclass(frozen=True)
+class WheelCommandFrame:
+    node_id: int
+    velocity_rad_s: float
+    counter: int
+    session: int
 
 
 @dataclass(frozen=True)
 class JointStateFrame:
     node_id: int
     position_rad: float
+    velocity_rad_s: float
+    watchdog_hold: bool
+    estop_latched: bool
+    clamped: bool
+    counter: int
+
+
+@dataclass(frozen=True)
+class WheelStateFrame:
+    node_id: int
     velocity_rad_s: float
     watchdog_hold: bool
     estop_latched: bool
@@ -58,9 +84,12 @@ class HeartbeatFrame:
 class EStopFrame:
     engage: bool
     counter: int
+    session: int
 
 
-Frame = Union[JointCommandFrame, JointStateFrame, HeartbeatFrame, EStopFrame]
+Frame = Union[JointCommandFrame, WheelCommandFrame, JointStateFrame, WheelStateFrame, HeartbeatFrame, EStopFrame]
+#: Frames only a controller sends: a controller that sees one on the bus did not send it.
+CONTROLLER_FRAMES = (JointCommandFrame, WheelCommandFrame, EStopFrame)
 
 
 @lru_cache(maxsize=1)
@@ -69,8 +98,9 @@ def database() -> cantools.database.can.Database:
     return cantools.database.load_file(str(DBC_PATH), strict=True)
 
 
-def _msg(kind: str, node_id: int):
-    return database().get_message_by_frame_id({"cmd": COMMAND_BASE, "state": STATE_BASE, "hb": HEARTBEAT_BASE}[kind] + node_id)
+@lru_cache(maxsize=None)
+def _msg(frame_id: int):
+    return database().get_message_by_frame_id(frame_id)
 
 
 def _frame(frame_id: int, data: bytes) -> can.Message:
@@ -84,14 +114,35 @@ def _quantise(value: float, lo: float, hi: float, what: str) -> float:
     return min(max(value, lo), hi)
 
 
-def encode_command(node_id: int, position_rad: float, max_velocity_rad_s: float, counter: int) -> can.Message:
+def _session(session: int) -> int:
+    if not isinstance(session, int) or not 0 <= session <= 0xFFFF:
+        raise CanFrameError(f"Session = {session!r}: must be an integer 0..65535")
+    return session
+
+
+def _node(node_id: int, wheel: bool, what: str) -> None:
+    if node_id not in BUS_NODES or (node_id in WHEEL_NODES) != wheel:
+        raise CanFrameError(f"{what}: unknown node {node_id}")
+
+
+def encode_command(node_id: int, position_rad: float, max_velocity_rad_s: float, counter: int, *,
+                   session: int) -> can.Message:
     """A JointCommand frame; NaN raises CanFrameError (the caller clamps to joint limits first)."""
-    if node_id not in BY_NODE:
-        raise CanFrameError(f"JointCommand: unknown node {node_id}")
-    data = _msg("cmd", node_id).encode({
+    _node(node_id, False, "JointCommand")
+    data = _msg(COMMAND_BASE + node_id).encode({
         "Position": _quantise(position_rad, -3.2768, 3.2767, "JointCommand.Position"),
         "MaxVelocity": _quantise(max_velocity_rad_s, 0.0, 65.535, "JointCommand.MaxVelocity"),
-        "Counter": counter & 0xFF,
+        "Counter": counter & 0xFF, "Session": _session(session),
+    })
+    return _frame(COMMAND_BASE + node_id, data)
+
+
+def encode_wheel_command(node_id: int, velocity_rad_s: float, counter: int, *, session: int) -> can.Message:
+    """A WheelCommand frame (wheel velocity, rad/s); NaN raises CanFrameError."""
+    _node(node_id, True, "WheelCommand")
+    data = _msg(COMMAND_BASE + node_id).encode({
+        "Velocity": _quantise(velocity_rad_s, -32.768, 32.767, "WheelCommand.Velocity"),
+        "Counter": counter & 0xFF, "Session": _session(session),
     })
     return _frame(COMMAND_BASE + node_id, data)
 
@@ -99,7 +150,8 @@ def encode_command(node_id: int, position_rad: float, max_velocity_rad_s: float,
 def encode_state(node_id: int, position_rad: float, velocity_rad_s: float, *, watchdog_hold: bool,
                  estop_latched: bool, clamped: bool, counter: int) -> can.Message:
     """A JointState frame as a servo sends it."""
-    data = _msg("state", node_id).encode({
+    _node(node_id, False, "JointState")
+    data = _msg(STATE_BASE + node_id).encode({
         "Position": _quantise(position_rad, -3.2768, 3.2767, "JointState.Position"),
         "Velocity": _quantise(velocity_rad_s, -32.768, 32.767, "JointState.Velocity"),
         "WatchdogHold": int(watchdog_hold), "EStopLatched": int(estop_latched), "Clamped": int(clamped),
@@ -108,12 +160,26 @@ def encode_state(node_id: int, position_rad: float, velocity_rad_s: float, *, wa
     return _frame(STATE_BASE + node_id, data)
 
 
+def encode_wheel_state(node_id: int, velocity_rad_s: float, *, watchdog_hold: bool, estop_latched: bool,
+                       clamped: bool, counter: int) -> can.Message:
+    """A WheelState frame as a wheel servo sends it."""
+    _node(node_id, True, "WheelState")
+    data = _msg(STATE_BASE + node_id).encode({
+        "Velocity": _quantise(velocity_rad_s, -32.768, 32.767, "WheelState.Velocity"),
+        "WatchdogHold": int(watchdog_hold), "EStopLatched": int(estop_latched), "Clamped": int(clamped),
+        "Counter": counter & 0xFF,
+    })
+    return _frame(STATE_BASE + node_id, data)
+
+
 def encode_heartbeat(node_id: int, state: int, counter: int) -> can.Message:
-    return _frame(HEARTBEAT_BASE + node_id, _msg("hb", node_id).encode({"State": state, "Counter": counter & 0xFF}))
+    if node_id not in BUS_NODES:
+        raise CanFrameError(f"Heartbeat: unknown node {node_id}")
+    return _frame(HEARTBEAT_BASE + node_id, _msg(HEARTBEAT_BASE + node_id).encode({"State": state, "Counter": counter & 0xFF}))
 
 
-def encode_estop(engage: bool, counter: int) -> can.Message:
-    data = database().get_message_by_frame_id(ESTOP_ID).encode({"Engage": int(engage), "Counter": counter & 0xFF})
+def encode_estop(engage: bool, counter: int, *, session: int) -> can.Message:
+    data = _msg(ESTOP_ID).encode({"Engage": int(engage), "Counter": counter & 0xFF, "Session": _session(session)})
     return _frame(ESTOP_ID, data)
 
 
@@ -129,7 +195,7 @@ def decode(msg: can.Message) -> Frame:
         raise CanFrameError(f"CAN FD frame 0x{msg.arbitration_id:X}: the protocol uses classic frames")
     fid = msg.arbitration_id
     try:
-        spec = database().get_message_by_frame_id(fid)
+        spec = _msg(fid)
     except KeyError:
         raise CanFrameError(f"unknown frame ID 0x{fid:03X}") from None
     data = bytes(msg.data)
@@ -140,13 +206,19 @@ def decode(msg: can.Message) -> Frame:
     except Exception as err:  # cantools raises several types for bad data
         raise CanFrameError(f"{spec.name}: cannot decode {data.hex()} ({err})") from None
     if fid == ESTOP_ID:
-        return EStopFrame(engage=bool(sig["Engage"]), counter=int(sig["Counter"]))
+        return EStopFrame(engage=bool(sig["Engage"]), counter=int(sig["Counter"]), session=int(sig["Session"]))
     base, node = fid & 0x780, fid & 0x07F
+    wheel = node in WHEEL_NODES
     if base == COMMAND_BASE:
-        return JointCommandFrame(node, float(sig["Position"]), float(sig["MaxVelocity"]), int(sig["Counter"]))
+        if wheel:
+            return WheelCommandFrame(node, float(sig["Velocity"]), int(sig["Counter"]), int(sig["Session"]))
+        return JointCommandFrame(node, float(sig["Position"]), float(sig["MaxVelocity"]), int(sig["Counter"]),
+                                 int(sig["Session"]))
     if base == STATE_BASE:
-        return JointStateFrame(node, float(sig["Position"]), float(sig["Velocity"]), bool(sig["WatchdogHold"]),
-                               bool(sig["EStopLatched"]), bool(sig["Clamped"]), int(sig["Counter"]))
+        flags = bool(sig["WatchdogHold"]), bool(sig["EStopLatched"]), bool(sig["Clamped"])
+        if wheel:
+            return WheelStateFrame(node, float(sig["Velocity"]), *flags, int(sig["Counter"]))
+        return JointStateFrame(node, float(sig["Position"]), float(sig["Velocity"]), *flags, int(sig["Counter"]))
     if base == HEARTBEAT_BASE:
         if sig["State"] not in HB_NAMES:
             raise CanFrameError(f"{spec.name}: State {sig['State']} is not a known state")
@@ -154,7 +226,6 @@ def decode(msg: can.Message) -> Frame:
     raise CanFrameError(f"frame ID 0x{fid:03X} is in the DBC but not handled")  # pragma: no cover
 
 
-#: Frames per second on the bus at the given rates, for the load budget (docs/can.md).
 def bus_load_fraction(nodes: int, command_hz: float, state_hz: float, heartbeat_hz: float,
                       bitrate: int = 1_000_000, bits_per_frame: int = 135) -> float:
     """Worst-case share of the bus the periodic traffic uses (8-byte frames, 135 bit-times each)."""

@@ -1,214 +1,426 @@
-"""The servo side of the motion CPU: stream JointCommand frames, read JointState, track joint health.
+"""The servo side of the motion CPU: stream commands through the trajectory generator, watch a hostile bus.
 
-The actuator path clamps to the joint table's limits, rejects NaN (the last good target
-stays), and returns what it really sent. An engaged e-stop stops the command stream and
-repeats the latched EStop frame; servos hold on their own when commands stop.
+Every command goes source -> ``JointLimiter.step`` -> clamp -> JointCommand/WheelCommand
+with this process's controller session. NaN is rejected (the last good target stays). The
+driver never receives its own frames, so any controller frame it sees is foreign: it is
+counted, raised as an event and puts the driver in a safe hold (the measured pose). After
+any pause the limiter restarts from the measured pose, so nothing jumps. See docs/can.md.
 """
 from __future__ import annotations
 
+import itertools
 import logging
 import math
+import secrets
 import threading
 import time
-from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Mapping
 
 import can
 
 from common.can import protocol as proto
+from common.can.io import FixedRateLoop, Receiver, Sender
 from common.config.network import CanConfig
 from common.errors import CanFrameError
-from common.joints import BY_NAME, BY_NODE, JOINTS, NEUTRAL_POSE_RAD
+from common.joints import JOINTS, NEUTRAL_POSE_RAD, WHEELS
 from common.ratelimit import RateLimitedLog
+from motion_cpu.actuation import bus_watch as bw
+from motion_cpu.actuation.bus_watch import EventLimiter, JointHealth
+from motion_cpu.actuation.limiter import JointLimiter
 
 log = logging.getLogger(__name__)
 
-#: A trajectory source: given monotonic time (s), the wanted position of each joint by name.
-TrajectorySource = Callable[[float], dict[str, float]]
+#: A trajectory source: given monotonic time (s), the wanted value of each joint (rad) and wheel (rad/s).
+TrajectorySource = Callable[[float], Mapping[str, float]]
+ALL = (*JOINTS, *WHEELS)
+BY_ANY_NAME = {j.name: j for j in ALL}
+FRAME_KIND = {proto.JointCommandFrame: "JointCommand", proto.WheelCommandFrame: "WheelCommand"}
 
-
-@dataclass
-class JointHealth:
-    """What the controller knows of one servo from its JointState and Heartbeat frames."""
-
-    node_id: int
-    position_rad: float | None = None
-    velocity_rad_s: float | None = None
-    watchdog_hold: bool = False
-    estop_latched: bool = False
-    clamped: bool = False
-    last_state_s: float | None = None
-    last_heartbeat_s: float | None = None
-    heartbeat_state: str = "unknown"
-
-    def alive(self, now_s: float, timeout_s: float) -> bool:
-        return self.last_heartbeat_s is not None and now_s - self.last_heartbeat_s <= timeout_s
+__all__ = ["JointHealth", "ServoDriver", "TrajectorySource"]
 
 
 class ServoDriver:
-    """Streams commands at ``command_rate_hz`` from a trajectory source; reads the servos back."""
+    """Streams commands at ``command_rate_hz`` from a trajectory source; reads the servos back; guards the bus."""
 
-    def __init__(self, bus: can.BusABC, cfg: CanConfig, source: TrajectorySource) -> None:
+    def __init__(self, bus: can.BusABC, cfg: CanConfig, source: TrajectorySource, *,
+                 emit: bw.Emit | None = None, session: int | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.bus, self.cfg = bus, cfg
+        self.clock = clock
         self._source = source
+        #: This process's controller session: random per start, never 0 (docs/can.md).
+        self.session = session if session is not None else secrets.randbelow(0xFFFF) + 1
+        self.period_s = 1.0 / cfg.command_rate_hz
+        self.watchdog_s = cfg.watchdog_timeout_ms / 1000.0
+        self.heartbeat_timeout_s = cfg.heartbeat_timeout_ms / 1000.0
+        self.events = EventLimiter(emit, clock=clock)
         self._lock = threading.Lock()
-        #: Held for a whole command cycle, so an e-stop is never followed by a command of a cycle in flight.
+        #: Held for a whole command cycle (and by a release), never by an engage.
         self._cycle_lock = threading.Lock()
-        self.health = {j.node_id: JointHealth(j.node_id) for j in JOINTS}
-        self.targets = {j.name: NEUTRAL_POSE_RAD[j.name] for j in JOINTS}
+        self.health = {j.node_id: bw.new_health(j) for j in ALL}
+        self._limiters = {j.node_id: JointLimiter([j], self.period_s) for j in ALL}
+        for j in JOINTS:
+            self._limiters[j.node_id].reset({j.name: NEUTRAL_POSE_RAD[j.name]})
+        self.targets: dict[str, float] = {j.name: NEUTRAL_POSE_RAD[j.name] for j in JOINTS} | {w.name: 0.0 for w in WHEELS}
         self.sent = dict(self.targets)
-        self.estop = False
+        self._estop = False
+        #: Who latched the e-stop: "controller" (engage_estop) or "bus" (another node; the driver mirrors it).
+        self.estop_source: str | None = None
+        self._released_s: float | None = None
+        self._last_estop_s = 0.0
+        #: Why the driver holds the measured pose instead of following the source (None: it follows).
+        self.hold_reason: str | None = None
+        self._reseed_all = False
+        self._reseed_nodes: set[int] = set()
+        self.foreign_frames: dict[str, int] = {"JointCommand": 0, "WheelCommand": 0, "EStop": 0}
+        self.forged_states = 0
+        self.implausible_states = 0
         self.rejected_targets = 0
         self.rejected_frames = 0
-        self.send_errors = 0
+        self.source_errors = 0
+        self.cycle_errors = 0
+        self.reseeds = 0
         self.cycles = 0
+        self.last_cycle_s: float | None = None
         self._counter = 0
-        self._estop_counter = 0
+        self._estop_counter = itertools.count(1)
+        self._last_ok_send_s: float | None = None
         self._rlog = RateLimitedLog(log)
+        self._tx = Sender(bus, "servo-tx")
         self._stop = threading.Event()
-        self._tx = threading.Thread(target=self._tx_loop, name="servo-tx", daemon=True)
-        self._rx = threading.Thread(target=self._rx_loop, name="servo-rx", daemon=True)
+        self._rx: Receiver | None = None
+        self._tx_thread = threading.Thread(target=self._tx_loop, name="servo-tx", daemon=True)
 
+    # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> "ServoDriver":
-        self._tx.start()
-        self._rx.start()
+        self._rx = Receiver(self.bus, self.handle, "servo-rx")
+        self._tx_thread.start()
         return self
 
     def close(self) -> None:
         """Stop both threads (joined with a deadline); the servos then hold on their watchdogs."""
         self._stop.set()
-        for t in (self._tx, self._rx):
-            if t.is_alive():
-                t.join(timeout=2.0)
+        if self._tx_thread.is_alive():
+            self._tx_thread.join(timeout=2.0)
+        if self._rx is not None:
+            self._rx.stop()
+
+    @property
+    def running(self) -> bool:
+        """The command thread is alive (it may be idle under e-stop)."""
+        return self._tx_thread.is_alive()
+
+    @property
+    def estop(self) -> bool:
+        return self._estop
+
+    @property
+    def send_errors(self) -> int:
+        return self._tx.errors
+
+    @property
+    def safe_hold(self) -> bool:
+        """True while the driver holds the measured pose (after foreign or forged frames) until cleared."""
+        return self.hold_reason is not None
+
+    def clear_safe_hold(self) -> None:
+        """Follow the source again, from where the limiter is (the coordinator decides when)."""
+        with self._lock:
+            self.hold_reason = None
 
     # -- e-stop ---------------------------------------------------------------------------------
     def engage_estop(self) -> None:
-        """Latch the e-stop: stop streaming commands and tell every servo at once."""
-        with self._cycle_lock:
-            with self._lock:
-                self.estop = True
-            self._send_estop(True)
+        """Latch the e-stop: the EStop frame goes out first; no command frame follows it."""
+        self._estop = True  # the send gate: every later command frame is refused under the sender's lock
+        self._tx.send(proto.encode_estop(True, next(self._estop_counter), session=self.session))
+        self._last_estop_s = self.clock()
+        self.estop_source = self.estop_source or "controller"
+        log.warning("e-stop engaged")
 
     def release_estop(self) -> None:
-        """Release the latch; commands resume from the measured pose."""
+        """Release the latch with this session; the limiter restarts at rest at the measured pose.
+
+        The servos stay where they are until the source asks for something else (the
+        coordinator holds the measured pose until it restarts a behaviour).
+        """
+        now = self.clock()
         with self._cycle_lock:
             with self._lock:
-                self.estop = False
-                for j in JOINTS:
-                    pos = self.health[j.node_id].position_rad
-                    if pos is not None:
-                        self.targets[j.name] = pos
-            self._send_estop(False)
+                self._reseed_everything_locked()
+                self._released_s = now
+            self._tx.send(proto.encode_estop(False, next(self._estop_counter), session=self.session))
+            self._estop, self.estop_source = False, None
+            self._last_ok_send_s = None
+        log.warning("e-stop released: the limiter restarts from the measured pose")
 
-    def _send_estop(self, engage: bool) -> None:
-        self._estop_counter += 1
-        self._send(proto.encode_estop(engage, self._estop_counter))
+    # -- the command path -----------------------------------------------------------------------
+    def _tx_loop(self) -> None:
+        loop = FixedRateLoop(self.cfg.command_rate_hz, self._stop, max_lag_s=0.5, clock=self.clock)
+        for now in loop:
+            try:
+                self.step(now, loop.gap_s)
+            except Exception:  # a bug here must not end the stream silently: the servos would just hold
+                self.cycle_errors += 1
+                if self.cycle_errors in (1, 10, 100) or self.cycle_errors % 1000 == 0:
+                    log.exception("command cycle failed (%d so far)", self.cycle_errors)
 
-    # -- the command path -------------------------------------------------------------------------
-    def safe_targets(self, wanted: dict[str, float]) -> dict[str, float]:
-        """Clamp each wanted position to its joint's limits; a NaN or unknown joint is rejected."""
-        out = dict(self.targets)
+    def step(self, now_s: float, gap_s: float = 0.0) -> None:
+        """One command cycle at ``now_s``, ``gap_s`` after the previous one (the tx thread's body)."""
+        self.last_cycle_s = now_s  # progress of the loop itself, e-stop or not (the watchdog feed)
+        with self._cycle_lock:
+            self._cycle(now_s, gap_s)
+        self.events.flush()
+
+    def _cycle(self, now_s: float, gap_s: float) -> None:
+        """One command cycle: liveness, re-seeding, source, limiter, clamp, one frame per streamable node."""
+        self._liveness(now_s)
+        if self._estop:
+            self._last_ok_send_s = None
+            if now_s - self._last_estop_s >= 1.0 / self.cfg.heartbeat_rate_hz:
+                self._tx.send(proto.encode_estop(True, next(self._estop_counter), session=self.session))
+                self._last_estop_s = now_s  # repeat the latch so a servo that rebooted hears it
+            return
+        silent_s = 0.0 if self._last_ok_send_s is None else now_s - self._last_ok_send_s
+        if gap_s > self.watchdog_s or silent_s > self.watchdog_s:
+            # A pause longer than the watchdog (SIGSTOP, a stalled host, a bus outage): the servos held.
+            self.events("stream_paused", gap_ms=round(max(gap_s, silent_s) * 1000, 1))
+            with self._lock:
+                self._reseed_everything_locked()
+        with self._lock:
+            self._apply_reseeds_locked()
+            holding = self.hold_reason is not None
+        wanted = {} if holding else self._wanted(now_s)
+        self._counter = (self._counter + 1) & 0xFF
+        attempted = sent = 0
+        for j in ALL:
+            h = self.health[j.node_id]
+            if not self._streamable(h):
+                h.streaming = False
+                continue
+            if not h.streaming:  # first command since it (re)appeared: start from where it is
+                with self._lock:
+                    self._reseed_nodes.add(j.node_id)
+                    self._apply_reseeds_locked()
+                h.streaming = True
+            attempted += 1
+            value = self._limiters[j.node_id].step(wanted)[j.name]
+            if not math.isfinite(value):
+                self.rejected_targets += 1
+                self._rlog.warning("limiter", "limiter gave %s=%r; keeping the last command", j.name, value)
+                value = self.sent[j.name]
+            if h.wheel:
+                value = max(-j.max_velocity_rad_s, min(j.max_velocity_rad_s, value))
+                msg = proto.encode_wheel_command(j.node_id, value, self._counter, session=self.session)
+            else:
+                value = j.clamp(value)
+                msg = proto.encode_command(j.node_id, value, j.max_velocity_rad_s, self._counter, session=self.session)
+            if self._tx.send(msg, allow=self._commands_allowed):
+                self.sent[j.name] = value
+                sent += 1
+        if sent:
+            self._last_ok_send_s = now_s
+        elif not attempted:
+            self._last_ok_send_s = None  # nobody to stream to is not an outage
+        self.cycles += 1
+
+    def _commands_allowed(self) -> bool:
+        return not self._estop
+
+    def _streamable(self, h: JointHealth) -> bool:
+        """Stream only to a live servo whose pose we know, and not to one latched in e-stop.
+
+        A (re)start also needs a run of consistent state frames, so a flood of forged states
+        cannot choose the pose the limiter starts from.
+        """
+        return (h.alive_flag and (h.wheel or h.position_rad is not None) and not h.estop_latched
+                and (h.streaming or bw.trusted(h)))
+
+    def _wanted(self, now_s: float) -> dict[str, float]:
+        """The source's wanted values, finite and known joints only; the rest keep their last good value."""
+        try:
+            wanted = self._source(now_s)
+        except Exception:  # a behaviour bug must not stop the stream: keep the last targets
+            self.source_errors += 1
+            if self.source_errors in (1, 10, 100) or self.source_errors % 1000 == 0:
+                log.exception("trajectory source failed (%d so far); holding the last targets", self.source_errors)
+            wanted = {}
         for name, value in wanted.items():
-            joint = BY_NAME.get(name)
-            if joint is None or value is None or not math.isfinite(value):
+            if name not in BY_ANY_NAME or isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
                 self.rejected_targets += 1
                 self._rlog.warning("target", "rejected target %s=%r (unknown joint or not finite)", name, value)
                 continue
-            out[name] = joint.clamp(float(value))
-        return out
+            self.targets[name] = float(value)
+        return dict(self.targets)
 
-    def _tx_loop(self) -> None:
-        period = 1.0 / self.cfg.command_rate_hz
-        estop_period = 1.0 / self.cfg.heartbeat_rate_hz
-        next_t = time.monotonic()
-        last_estop = 0.0
-        while not self._stop.is_set():
-            now = time.monotonic()
-            with self._cycle_lock:
-                self._cycle(now)
-                if self.estop and now - last_estop >= estop_period:
-                    self._send_estop(True)  # repeat the latch so a servo that rebooted hears it
-                    last_estop = now
-            next_t += period
-            delay = next_t - time.monotonic()
-            if delay < -0.5:
-                next_t = time.monotonic()
-            self._stop.wait(max(0.0, delay))
+    # -- re-seeding: start the limiter from the measured pose -----------------------------------
+    def _reseed_everything_locked(self) -> None:
+        self._reseed_all = True
+        self._apply_reseeds_locked()
 
-    def _cycle(self, now_s: float) -> None:
-        """One command cycle: ask the source, clamp, send a JointCommand per joint (none under e-stop)."""
+    def _apply_reseeds_locked(self) -> None:
+        nodes = set(self.health) if self._reseed_all else self._reseed_nodes
+        for nid in nodes:
+            h = self.health[nid]
+            if h.wheel:
+                self._limiters[nid].reset({})
+                self.targets[h.name] = 0.0
+            elif h.position_rad is not None:
+                self._limiters[nid].reset({h.name: h.position_rad})
+                self.targets[h.name] = h.position_rad
+        if nodes:
+            self.reseeds += 1
+        self._reseed_all = False
+        self._reseed_nodes = set()
+
+    def _liveness(self, now_s: float) -> None:
+        """Servo loss (no heartbeat within the timeout) and return are events; a returning servo is re-seeded."""
+        lost, back = [], []
         with self._lock:
-            estop, source = self.estop, self._source
-        if estop:
-            return
-        try:
-            wanted = source(now_s)
-        except Exception:  # a behaviour bug must not stop the stream: keep the last targets
-            log.exception("trajectory source failed; holding the last targets")
-            wanted = {}
-        self.targets = self.safe_targets(wanted)
-        self._counter = (self._counter + 1) & 0xFF
-        for j in JOINTS:
-            self._send(proto.encode_command(j.node_id, self.targets[j.name], j.max_velocity_rad_s, self._counter))
-        self.sent = dict(self.targets)
-        self.cycles += 1
-
-    def _send(self, msg: can.Message) -> None:
-        try:
-            self.bus.send(msg)
-        except (can.CanError, OSError) as err:
-            self.send_errors += 1
-            self._rlog.warning("send", "CAN send failed: %s", err)
+            for nid, h in self.health.items():
+                alive = h.alive(now_s, self.heartbeat_timeout_s)
+                if alive and not h.alive_flag:
+                    (back if h.ever_alive else []).append(h.name)
+                    h.ever_alive = True
+                elif h.alive_flag and not alive:
+                    lost.append(h.name)
+                    h.forget()
+                h.alive_flag = alive
+        if lost:
+            self.events("servo_lost", joints=lost, reason="no heartbeat")
+        if back:
+            self.events("servo_back", joints=back)
 
     # -- the feedback path ------------------------------------------------------------------------
-    def _rx_loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                msg = self.bus.recv(timeout=0.1)
-            except (can.CanError, OSError) as err:
-                self._rlog.warning("recv", "CAN receive failed: %s", err)
-                self._stop.wait(0.1)
-                continue
-            if msg is not None:
-                self.handle(msg, time.monotonic())
-
     def handle(self, msg: can.Message, now_s: float) -> None:
-        """Update joint health from one frame; malformed frames are counted."""
+        """Take one frame from the bus: update health, or flag a foreign or forged frame."""
         try:
             frame = proto.decode(msg)
         except CanFrameError as err:
             self.rejected_frames += 1
             self._rlog.warning("frame", "rejected CAN frame: %s", err)
             return
+        if isinstance(frame, proto.CONTROLLER_FRAMES):
+            self._foreign(frame)
+        elif isinstance(frame, proto.HeartbeatFrame):
+            self._heartbeat(frame, now_s)
+        else:
+            self._state(frame, now_s)
+
+    def _enter_safe_hold_locked(self, reason: str) -> None:
+        if self.hold_reason is None:
+            self._reseed_all = True  # stop where the servos are, not where the stream was going
+        self.hold_reason = reason
+
+    def _foreign(self, frame: proto.Frame) -> None:
+        """A controller frame this process did not send (it never receives its own)."""
+        if isinstance(frame, proto.EStopFrame):
+            kind, detail = "EStop", {"engage": frame.engage, "session": frame.session}
+        else:
+            kind = FRAME_KIND[type(frame)]
+            detail = {"joints": [proto.BUS_NODES[frame.node_id].name], "session": frame.session}
         with self._lock:
-            if isinstance(frame, proto.JointStateFrame) and frame.node_id in BY_NODE:
-                h = self.health[frame.node_id]
-                h.position_rad, h.velocity_rad_s = frame.position_rad, frame.velocity_rad_s
+            self.foreign_frames[kind] += 1
+            self._enter_safe_hold_locked("foreign_frames")
+            counts = dict(self.foreign_frames)
+        self.events("foreign_frame", frame=kind, foreign_frames=counts, **detail)
+
+    def _heartbeat(self, frame: proto.HeartbeatFrame, now_s: float) -> None:
+        with self._lock:
+            h = self.health[frame.node_id]
+            forged = h.alive_flag and bw.sequence_break(h, frame.counter, h.hb_counter, now_s)
+            h.hb_counter = frame.counter
+            h.last_heartbeat_s = now_s
+            h.heartbeat_state = proto.HB_NAMES[frame.state]
+            if forged:
+                self.forged_states += 1
+                self._enter_safe_hold_locked("forged_frames")
+        if forged:
+            self.events("forged_state", joints=[h.name], reason="heartbeat counter breaks: two sources")
+
+    def _state(self, frame: proto.JointStateFrame | proto.WheelStateFrame, now_s: float) -> None:
+        reason, take, mirror = None, True, False
+        with self._lock:
+            h = self.health[frame.node_id]
+            last_counter, h.state_counter = h.state_counter, frame.counter
+            follows = bw.follow_run(h, frame, last_counter, now_s)
+            if bw.out_of_range(h, frame):
+                self.implausible_states += 1
+                take, reason = False, "outside the joint's range"
+            elif not h.streaming:
+                # Not commanded (booting, lost, returning): only a run of frames that follow each other counts,
+                # and the stream (re)starts from its last one.
+                take = follows and bw.trusted(h)
+            else:
+                if bw.sequence_break(h, frame.counter, last_counter, now_s):
+                    reason = "state counter breaks: two sources"
+                if bw.implausible(h, frame, now_s):
+                    self.implausible_states += 1
+                    if bw.resync_run(h, frame, now_s):
+                        self._reseed_nodes.add(frame.node_id)  # the servo really is there: take it, restart there
+                    else:
+                        take, reason = False, reason or "implausible jump"
+                if take and bw.suspect(h, now_s):
+                    take = False  # two sources interleave: whose frame this is nobody can tell; the pose stays
+            if reason is not None:
+                self.forged_states += 1
+                self._enter_safe_hold_locked("forged_frames")
+            if take:
+                h.implausible_run, h.candidate = 0, None
+                if frame.watchdog_hold and not h.watchdog_hold:
+                    self._reseed_nodes.add(frame.node_id)  # it held on its watchdog: restart from where it is
+                if not h.wheel:
+                    h.position_rad = frame.position_rad
+                h.velocity_rad_s = frame.velocity_rad_s
                 h.watchdog_hold, h.estop_latched, h.clamped = frame.watchdog_hold, frame.estop_latched, frame.clamped
                 h.last_state_s = now_s
-            elif isinstance(frame, proto.HeartbeatFrame) and frame.node_id in BY_NODE:
-                h = self.health[frame.node_id]
-                h.last_heartbeat_s = now_s
-                h.heartbeat_state = proto.HB_NAMES[frame.state]
+                mirror = (frame.estop_latched and not self._estop
+                          and (self._released_s is None or now_s - self._released_s > self.heartbeat_timeout_s))
+        if reason is not None:
+            self.events("forged_state", joints=[h.name], reason=reason)
+        if mirror:
+            # Latched by another node: stop streaming at once and keep the latch ours until released.
+            self.estop_source = "bus"
+            self.engage_estop()
+            self.events("estop_latched_elsewhere", joints=[h.name])
 
+    # -- reports ----------------------------------------------------------------------------------
     def measured(self) -> dict[str, float | None]:
         """Last reported position of each joint (None before its first JointState)."""
         with self._lock:
             return {j.name: self.health[j.node_id].position_rad for j in JOINTS}
 
     def joints_report(self, now_s: float) -> dict[str, dict]:
-        """Per-joint health for hubot/motion/state."""
-        timeout = self.cfg.heartbeat_timeout_ms / 1000.0
+        """Per-joint health for hubot/motion/state (the joint servos; wheels in ``wheels_report``)."""
+        return self._report(JOINTS, now_s)
+
+    def wheels_report(self, now_s: float) -> dict[str, dict]:
+        return self._report(WHEELS, now_s)
+
+    def _report(self, joints, now_s: float) -> dict[str, dict]:
         with self._lock:
             out = {}
-            for j in JOINTS:
+            for j in joints:
                 h = self.health[j.node_id]
-                out[j.name] = {
-                    "node": j.node_id,
-                    "position_rad": None if h.position_rad is None else round(h.position_rad, 4),
-                    "velocity_rad_s": None if h.velocity_rad_s is None else round(h.velocity_rad_s, 3),
-                    "target_rad": round(self.sent[j.name], 4),
-                    "holding": h.watchdog_hold, "estop": h.estop_latched, "clamped": h.clamped,
-                    "alive": h.alive(now_s, timeout), "heartbeat": h.heartbeat_state,
-                }
+                entry = {"node": j.node_id,
+                         "velocity_rad_s": None if h.velocity_rad_s is None else round(h.velocity_rad_s, 3),
+                         "holding": h.watchdog_hold, "estop": h.estop_latched, "clamped": h.clamped,
+                         "alive": h.alive(now_s, self.heartbeat_timeout_s), "heartbeat": h.heartbeat_state}
+                if h.wheel:
+                    entry["target_rad_s"] = round(self.sent[j.name], 4)
+                else:
+                    entry["position_rad"] = None if h.position_rad is None else round(h.position_rad, 4)
+                    entry["target_rad"] = round(self.sent[j.name], 4)
+                out[j.name] = entry
             return out
+
+    def bus_report(self) -> dict[str, object]:
+        """The CAN edge at a glance: session, e-stop, safe hold, foreign and forged frames, errors."""
+        with self._lock:
+            return {"session": f"{self.session:04x}", "estop": self._estop, "estop_source": self.estop_source,
+                    "safe_hold": self.hold_reason is not None, "hold_reason": self.hold_reason,
+                    "foreign_frames": dict(self.foreign_frames), "forged_states": self.forged_states,
+                    "implausible_states": self.implausible_states, "rejected_frames": self.rejected_frames,
+                    "rejected_targets": self.rejected_targets, "send_errors": self._tx.errors,
+                    "reseeds": self.reseeds, "lost": sorted(h.name for h in self.health.values()
+                                                            if h.ever_alive and not h.alive_flag)}

@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from common.can.bridge import Bridge
+from common.can.bus import open_bus
+from common.can.io import Receiver
 from common.config import load_config
-from common.joints import BY_NAME, JOINTS, NEUTRAL_POSE_RAD
+from common.joints import BY_NAME, JOINTS, NEUTRAL_POSE_RAD, WHEELS
 from helpers import free_port, wait_for
 from motion_cpu.actuation.servo_driver import ServoDriver
 from sim.servo_bank import ServoBank
@@ -27,15 +29,10 @@ class FakeServoHost:
         self.bus, self.bank = bus, ServoBank(watchdog_s)
         self.positions = np.array([NEUTRAL_POSE_RAD[j.name] for j in JOINTS])
         self._stop = threading.Event()
-        self.threads = [threading.Thread(target=self._rx, daemon=True), threading.Thread(target=self._loop, daemon=True)]
+        self.rx = Receiver(bus, self.bank.handle, "host-rx")
+        self.threads = [threading.Thread(target=self._loop, daemon=True)]
         for t in self.threads:
             t.start()
-
-    def _rx(self):
-        while not self._stop.is_set():
-            msg = self.bus.recv(0.05)
-            if msg is not None:
-                self.bank.handle(msg, time.monotonic())
 
     def _loop(self):
         n = 0
@@ -43,7 +40,8 @@ class FakeServoHost:
             self.bank.tick(time.monotonic(), self.positions)
             self.positions = self.bank.setpoints()[0]
             changed = self.bank.take_changed()
-            frames = self.bank.state_frames(self.positions, np.zeros(len(JOINTS)), only=None if n % 2 == 0 else changed)
+            frames = self.bank.state_frames(self.positions, np.zeros(len(JOINTS)), only=None if n % 2 == 0 else changed,
+                                            wheel_velocities=self.bank.wheel_setpoints())
             if n % 10 == 0:
                 frames += self.bank.heartbeat_frames()
             for m in frames:
@@ -54,6 +52,7 @@ class FakeServoHost:
         self._stop.set()
         for t in self.threads:
             t.join(2)
+        self.rx.stop()
 
 
 class TestServoChainVirtual:
@@ -68,7 +67,7 @@ class TestServoChainVirtual:
         cfg = load_config(environ={}).can
         a, b = self.open_pair(request)
         host = FakeServoHost(b, cfg.watchdog_timeout_ms / 1000)
-        wanted = {"r_elbow": 1.5, "r_shoulder_pitch": 2.0, "head_pan": 9.0, "l_elbow": float("nan")}
+        wanted = {"r_elbow": 1.5, "r_shoulder_pitch": 2.0, "head_pan": 9.0, "l_elbow": float("nan"), "r_wheel": 2.0}
         driver = ServoDriver(a, cfg, lambda now: dict(wanted)).start()
         yield driver, host, wanted
         driver.close()
@@ -80,13 +79,22 @@ class TestServoChainVirtual:
         driver, host, _ = chain
         wait_for(lambda: driver.measured()["r_elbow"] is not None and abs(driver.measured()["r_elbow"] - 1.5) < 1e-3,
                  10, "the elbow's JointState to report 1.5 rad")
-        assert driver.measured()["r_shoulder_pitch"] == pytest.approx(2.0, abs=1e-3)
+        wait_for(lambda: abs(driver.measured()["r_shoulder_pitch"] - 2.0) < 1e-3, 10, "r_shoulder_pitch at 2.0 rad")
+
+    def test_wheel_velocities_reach_the_wheel_servos(self, chain):
+        driver, host, _ = chain
+        wait_for(lambda: abs(host.bank.wheel_setpoints()[0] - 2.0) < 1e-3, 10, "the right wheel to turn at 2 rad/s")
+        assert host.bank.wheel_setpoints()[1] == 0.0
+        r_wheel = WHEELS[0].node_id
+        wait_for(lambda: driver.health[r_wheel].velocity_rad_s is not None
+                 and abs(driver.health[r_wheel].velocity_rad_s - 2.0) < 1e-3, 10, "the WheelState to report it")
 
     def test_limits_clamp_and_nan_is_rejected_on_both_sides(self, chain):
         driver, host, _ = chain
-        wait_for(lambda: driver.cycles > 5, 10, "a few command cycles")
         pan = BY_NAME["head_pan"]
-        assert driver.sent["head_pan"] == pytest.approx(pan.upper_rad)          # the sender clamps
+        # The trajectory generator takes the pan to its limit within the joint's speed, then stays there.
+        wait_for(lambda: abs(driver.sent["head_pan"] - pan.upper_rad) < 1e-4, 10, "head_pan at its limit (to 1e-4 rad)")
+        assert driver.sent["head_pan"] <= pan.upper_rad  # the sender clamps: never past the limit
         assert host.bank.setpoints()[0][0] == pytest.approx(pan.upper_rad, abs=1e-4)  # and the servo agrees
         assert driver.sent["l_elbow"] == pytest.approx(NEUTRAL_POSE_RAD["l_elbow"])  # NaN kept the last good target
         assert driver.rejected_targets >= 5
@@ -112,16 +120,18 @@ class TestServoChainRemoteBridge(TestServoChainVirtual):
     """The same, through the python-can-remote bridge on 127.0.0.1 (separate sockets, as between processes)."""
 
     @pytest.fixture(autouse=True)
-    def bridge(self):
+    def bridge(self, tmp_path):
         port = free_port()
-        cfg = load_config(overrides=[f"can.bridge_port={port}", 'can.bridge_channel="chain-remote"'], environ={}).can
+        cfg = load_config(overrides=[f"can.bridge_port={port}", 'can.bridge_channel="chain-remote"',
+                                     f'can.channel="ws://127.0.0.1:{port}/"',
+                                     f'can.bridge_token_file="{tmp_path / "canbus.token"}"'], environ={}).can
         b = Bridge(cfg)
-        self.url = b.url
+        self.cfg = cfg
         yield b
         b.close()
 
     def open_pair(self, request):
-        return (can.Bus(interface="remote", channel=self.url), can.Bus(interface="remote", channel=self.url))
+        return (open_bus(self.cfg), open_bus(self.cfg))  # the clients present the bridge's token
 
 
 @pytest.mark.socketcan
