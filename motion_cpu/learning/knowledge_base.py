@@ -3,7 +3,8 @@
 One SQLite file in the motion data directory, in WAL mode with synchronous=FULL, one
 transaction per trial: a ``kill -9`` at any moment loses at most the trial in progress.
 A file that is not a database, or was written by a newer schema, raises
-:class:`KnowledgeBaseError`; it is never silently replaced.
+:class:`KnowledgeBaseError`; it is never silently replaced. A schema-1 file (trajectories
+without times) is migrated in place, in one transaction, on opening.
 """
 from __future__ import annotations
 
@@ -19,14 +20,14 @@ import numpy as np
 
 from common.errors import KnowledgeBaseError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: nodes.times_s (the timed configurations of a trajectory)
 APPLICATION_ID = 0x48554254  # "HUBT", in the SQLite header, so other SQLite files are told apart
 
 _SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE arrays (name TEXT PRIMARY KEY, shape TEXT NOT NULL, data TEXT NOT NULL);
 CREATE TABLE nodes (node INTEGER PRIMARY KEY, arm TEXT NOT NULL, trajectory_rad TEXT NOT NULL,
-                    fitness REAL NOT NULL, updated_s REAL NOT NULL);
+                    fitness REAL NOT NULL, updated_s REAL NOT NULL, times_s TEXT);
 CREATE TABLE trials (id INTEGER PRIMARY KEY AUTOINCREMENT, time_s REAL NOT NULL, node INTEGER NOT NULL,
                      is_new INTEGER NOT NULL, arm TEXT NOT NULL, fitness REAL NOT NULL,
                      fitness_history TEXT NOT NULL);
@@ -42,6 +43,9 @@ class NodeMotion:
     trajectory_rad: np.ndarray  # (m, 4)
     fitness: float
     updated_s: float  # wall-clock time (s since the epoch)
+    #: (m,) seconds from the gesture's start at which each configuration is reached (None: untimed,
+    #: a schema-1 trajectory; the player spreads it evenly over the gesture).
+    times_s: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,16 @@ def _dump(a: np.ndarray) -> tuple[str, str]:
     """An array as (shape, data) JSON texts; floats round-trip exactly."""
     a = np.asarray(a, dtype=float)
     return json.dumps(list(a.shape)), json.dumps(a.ravel().tolist())
+
+
+def _check_times(times_s: np.ndarray | None, m: int) -> np.ndarray | None:
+    """A trajectory's times (m,), strictly increasing and finite, or None (untimed)."""
+    if times_s is None:
+        return None
+    times = np.asarray(times_s, dtype=float)
+    if times.shape != (m,) or not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+        raise KnowledgeBaseError(f"times_s must be {m} strictly increasing finite seconds, got shape {times.shape}")
+    return times
 
 
 def _load(shape: str, data: str) -> np.ndarray:
@@ -111,6 +125,11 @@ class KnowledgeBase:
         if version > SCHEMA_VERSION:
             raise KnowledgeBaseError(f"knowledge base {self.path}: schema version {version} is newer than this "
                                      f"code's {SCHEMA_VERSION}; upgrade the software")
+        if version == 1:
+            with self._transaction():  # schema 1 -> 2: trajectories gain their times (NULL: untimed)
+                db.execute("ALTER TABLE nodes ADD COLUMN times_s TEXT")
+                db.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
+            version = SCHEMA_VERSION
         if version != SCHEMA_VERSION:
             raise KnowledgeBaseError(f"knowledge base {self.path}: unknown schema version {version}")
         db.execute("PRAGMA journal_mode = WAL")
@@ -158,32 +177,40 @@ class KnowledgeBase:
         """Store a named array (``som_weights``, ``som_hits``, ``fsnn_weights``)."""
         self._db.execute("INSERT OR REPLACE INTO arrays VALUES (?, ?, ?)", (name, *_dump(array)))
 
-    def put_node(self, node: int, arm: str, trajectory_rad: np.ndarray, fitness: float) -> None:
-        """Store a node's best trajectory and its fitness."""
+    def put_node(self, node: int, arm: str, trajectory_rad: np.ndarray, fitness: float,
+                 updated_s: float | None = None, times_s: np.ndarray | None = None) -> None:
+        """Store a node's best trajectory, its fitness and its times (``updated_s`` defaults to now)."""
         shape, data = _dump(trajectory_rad)
-        self._db.execute("INSERT OR REPLACE INTO nodes VALUES (?, ?, ?, ?, ?)",
+        times = _check_times(times_s, len(np.asarray(trajectory_rad)))
+        self._db.execute("INSERT OR REPLACE INTO nodes (node, arm, trajectory_rad, fitness, updated_s, times_s) "
+                         "VALUES (?, ?, ?, ?, ?, ?)",
                          (int(node), arm, json.dumps({"shape": json.loads(shape), "data": json.loads(data)}),
-                          float(fitness), time.time()))
+                          float(fitness), time.time() if updated_s is None else float(updated_s),
+                          None if times is None else json.dumps(times.tolist())))
 
-    def add_trial(self, node: int, is_new: bool, arm: str, fitness: float, fitness_history: np.ndarray) -> int:
-        """Append a trial to the history; returns its id."""
+    def add_trial(self, node: int, is_new: bool, arm: str, fitness: float, fitness_history: np.ndarray,
+                  time_s: float | None = None) -> int:
+        """Append a trial to the history (``time_s`` defaults to now); returns its id."""
         cur = self._db.execute("INSERT INTO trials (time_s, node, is_new, arm, fitness, fitness_history) "
                                "VALUES (?, ?, ?, ?, ?, ?)",
-                               (time.time(), int(node), int(bool(is_new)), arm, float(fitness),
+                               (time.time() if time_s is None else float(time_s), int(node), int(bool(is_new)), arm, float(fitness),
                                 json.dumps(np.asarray(fitness_history, dtype=float).tolist())))
         return int(cur.lastrowid)
 
     def record_trial(self, *, node: int, is_new: bool, arm: str, trajectory_rad: np.ndarray, fitness: float,
                      fitness_history: np.ndarray, som_weights: np.ndarray, som_hits: np.ndarray,
-                     fsnn_weights: np.ndarray) -> int:
+                     fsnn_weights: np.ndarray, times_s: np.ndarray | None = None) -> int:
         """One trial in one transaction: the maps, the node's trajectory if it improved, the history row."""
         with self.transaction():
             self.put_array("som_weights", som_weights)
             self.put_array("som_hits", som_hits)
             self.put_array("fsnn_weights", fsnn_weights)
             best = self.node(node)
-            if best is None or fitness < best.fitness or best.arm != arm or is_new:
-                self.put_node(node, arm, trajectory_rad, fitness)
+            # Trajectories of different m compare by fitness per configuration (f_p sums over m).
+            per_point = fitness / max(len(np.asarray(trajectory_rad)), 1)
+            if best is None or best.arm != arm or is_new \
+                    or per_point < best.fitness / max(len(best.trajectory_rad), 1):
+                self.put_node(node, arm, trajectory_rad, fitness, times_s=times_s)
             return self.add_trial(node, is_new, arm, fitness, fitness_history)
 
     # -- reads --------------------------------------------------------------------------------
@@ -195,13 +222,14 @@ class KnowledgeBase:
 
     def node(self, node: int) -> NodeMotion | None:
         """A node's best trajectory, or None for a node that never had one."""
-        row = self._db.execute("SELECT node, arm, trajectory_rad, fitness, updated_s FROM nodes WHERE node = ?",
-                               (int(node),)).fetchone()
+        row = self._db.execute("SELECT node, arm, trajectory_rad, fitness, updated_s, times_s FROM nodes "
+                               "WHERE node = ?", (int(node),)).fetchone()
         if row is None:
             return None
         traj = json.loads(row[2])
         return NodeMotion(node=row[0], arm=row[1], trajectory_rad=np.array(traj["data"]).reshape(traj["shape"]),
-                          fitness=row[3], updated_s=row[4])
+                          fitness=row[3], updated_s=row[4],
+                          times_s=None if row[5] is None else np.array(json.loads(row[5]), dtype=float))
 
     def trials(self) -> list[Trial]:
         """The whole trial history, oldest first."""

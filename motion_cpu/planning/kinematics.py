@@ -150,3 +150,69 @@ def forward(arm: str, q: np.ndarray) -> np.ndarray:
         v = _rotate(v, axis, plane, c[..., k], s[..., k])
         v = _transform(v, rot, offset)
     return np.stack(v, axis=-1)
+
+
+def _cross(a: np.ndarray, v: list) -> list:
+    """a x v for a constant vector a (3,) and vectors given as components [x, y, z]."""
+    return [a[1] * v[2] - a[2] * v[1], a[2] * v[0] - a[0] * v[2], a[0] * v[1] - a[1] * v[0]]
+
+
+def jacobian(arm: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """End-effector positions (..., 3) and their analytic Jacobian d p / d q (..., 3, 4) in m/rad.
+
+    Column k of a revolute chain is axis_k x (p - origin_k); it is formed in joint k's frame
+    on the way back from the tip (as in :func:`forward`) and turned on into the base frame
+    together with the tip point (slot n of the same arrays).
+    """
+    q = np.asarray(q, dtype=float)
+    ch = chain(arm)
+    n = len(ch.axes)
+    if q.shape[-1:] != (n,):
+        raise KinematicsError(f"q must have shape (..., {n}), got {q.shape}")
+    c, s = np.cos(q)[..., None], np.sin(q)[..., None]
+    tip_rot = None if np.array_equal(ch.tip_rotation, np.eye(3)) else ch.tip_rotation
+    tip = _transform([np.zeros(q.shape[:-1])] * 3, tip_rot, ch.tip_offset_m)
+    v = [np.zeros(q.shape[:-1] + (n + 1,)) for _ in range(3)]  # slots 0..n-1: columns; slot n: the tip
+    for r in range(3):
+        v[r][..., n] = tip[r]
+    for k, axis, plane, rot, offset in _steps(arm):
+        col = _cross(axis, [v[r][..., n] for r in range(3)])  # tip relative to joint k's origin
+        for r in range(3):
+            v[r][..., k] = col[r]
+        v = _rotate(v, axis, plane, c[..., k, :], s[..., k, :])
+        if rot is not None:
+            v = [rot[r, 0] * v[0] + rot[r, 1] * v[1] + rot[r, 2] * v[2] for r in range(3)]
+        for r in range(3):
+            if offset[r] != 0.0:
+                v[r][..., n] += offset[r]
+    out = np.stack(v, axis=-2)  # (..., 3, n + 1)
+    return out[..., n], out[..., :n]
+
+
+@functools.lru_cache(maxsize=None)
+def _mirror_signs() -> np.ndarray:
+    """Per joint: +1 if the left axis mirrors the right one at equal angle, -1 if at negated angle."""
+    right, left = chain("right"), chain("left")
+    reflect = np.diag([1.0, -1.0, 1.0])
+    signs = []
+    for k, (a_r, a_l) in enumerate(zip(right.axes, left.axes)):
+        mirrored = -reflect @ a_r  # a reflection reverses rotations: R(a, q) -> R(-Ma, q)
+        if np.allclose(a_l, mirrored, atol=1e-9):
+            signs.append(1.0)
+        elif np.allclose(a_l, -mirrored, atol=1e-9):
+            signs.append(-1.0)
+        else:
+            raise KinematicsError(f"joint {k} of the left arm is not a mirror of the right one's axis")
+    return np.array(signs)
+
+
+def mirror_to_other_arm(q: np.ndarray) -> np.ndarray:
+    """Joint angles (..., 4) for the other arm that put its hand at the mirror image of this arm's.
+
+    The mirror is the body's sagittal plane (the base frame's x-z plane); the map is its own
+    inverse, so it takes a right trajectory to the left and back.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (4,):
+        raise KinematicsError(f"q must have shape (..., 4), got {q.shape}")
+    return q * _mirror_signs()

@@ -3,21 +3,25 @@
 ``plan(targets, arm)`` returns the best trajectory (m, 4) in rad, its fitness terms and the
 best-fitness history (the paper's Fig. 11). Structure as in the paper: an initial population
 around the knowledge base's trajectory (eq. 6); a steady-state loop that removes the worst
-and inserts a child of the elite (elite crossover) mutated with a step that adapts to the
-parent's fitness; then local hill-climbing on the elite. The hill-climber perturbs one
-configuration at a time and learns a step direction per configuration (docs/learning.md).
+and inserts children of the elite (elite crossover) mutated with a step that adapts to the
+parent's fitness; then local search, here damped Gauss-Newton steps with the FK's analytic
+Jacobian from the best few individuals at once (a memetic GA; docs/learning.md).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from common.config.learning import Ssga2Config
 from common.joints import ARM_JOINTS, NEUTRAL_POSE_RAD, arm_limits
 from motion_cpu.planning.fitness import PlanError, TrajectoryFitness
+from motion_cpu.planning.local_search import JACOBIAN_COST_EVALS, GaussNewton, restore
 
-__all__ = ["PlanResult", "PlanError", "plan", "neutral_trajectory"]
+#: The local search goes on from further starts while some configuration is farther than this from its target (m).
+REACHED_M = 1e-6
+
+__all__ = ["PlanResult", "PlanError", "plan", "neutral_trajectory", "resample_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +35,9 @@ class PlanResult:
     errors_m: np.ndarray         # (m,) end-effector distance to each target (m)
     history: np.ndarray          # (k, 2): evaluations used, best fitness so far
     evaluations: int
+    ga_fitness: float = float("nan")  # best fitness when the steady-state loop handed over
+    #: (m,) seconds from the gesture's start at which configuration i is to be reached, or None.
+    times_s: np.ndarray | None = None
 
     @property
     def mean_error_m(self) -> float:
@@ -44,7 +51,7 @@ def neutral_trajectory(arm: str, m: int) -> np.ndarray:
 
 
 class _Search:
-    """Evaluation bookkeeping shared by the GA phase and the hill-climber."""
+    """Evaluation bookkeeping shared by the GA phase and the local search."""
 
     def __init__(self, fitness: TrajectoryFitness, lo: np.ndarray, hi: np.ndarray, budget: int):
         self.fitness, self.lo, self.hi, self.budget = fitness, lo, hi, budget
@@ -75,110 +82,107 @@ def _initial_population(init: np.ndarray, size: int, beta_rad: float, rng: np.ra
     return pop
 
 
-def _steady_state(search: _Search, pop: np.ndarray, fit: np.ndarray, evaluations: int, cfg: Ssga2Config,
-                  rng: np.random.Generator) -> None:
-    """The SSGA loop: elite crossover + fitness-adaptive mutation; each child replaces the worst if better."""
+def _children(pop: np.ndarray, fit: np.ndarray, b: int, cfg: Ssga2Config, rng: np.random.Generator) -> np.ndarray:
+    """b children: elite crossover, then a fitness-adaptive mutation of one configuration each."""
     g, m = pop.shape[0], pop.shape[1]
+    elite = int(np.argmin(fit))
+    parents = rng.integers(g, size=b)
+    # Elite crossover: each configuration comes from the elite with probability 1/2.
+    take = rng.random((b, m, 1)) < 0.5
+    children = np.where(take, pop[elite][None], pop[parents])
+    # Adaptive mutation: a poor parent (relative to the population) mutates with a large step.
+    f_lo, f_hi = fit.min(), fit.max()
+    rel = (fit[parents] - f_lo) / (f_hi - f_lo + 1e-12)
+    step = cfg.mutation_min_rad + (cfg.mutation_max_rad - cfg.mutation_min_rad) * rel
+    k = rng.integers(m, size=b)
+    children[np.arange(b), k] += step[:, None] * rng.standard_normal((b, 4))
+    return children
+
+
+def steady_state(search: _Search, pop: np.ndarray, fit: np.ndarray, evaluations: int, cfg: Ssga2Config,
+                 rng: np.random.Generator) -> None:
+    """The SSGA loop until ``evaluations`` are used: each child replaces the worst individual if better.
+
+    Children come in batches of ``cfg.batch``; inserting a batch one child at a time, each
+    removing the then-worst of the population plus itself, keeps the best g of the union.
+    """
+    g = pop.shape[0]
     while search.used < evaluations:
         b = min(cfg.batch, evaluations - search.used)
-        elite = int(np.argmin(fit))
-        parents = rng.integers(g, size=b)
-        # Elite crossover: each configuration comes from the elite with probability 1/2.
-        take = rng.random((b, m, 1)) < 0.5
-        children = np.where(take, pop[elite][None], pop[parents])
-        # Adaptive mutation: a poor parent (relative to the population) mutates with a large step.
-        f_lo, f_hi = fit.min(), fit.max()
-        rel = (fit[parents] - f_lo) / (f_hi - f_lo + 1e-12)
-        step = cfg.mutation_min_rad + (cfg.mutation_max_rad - cfg.mutation_min_rad) * rel
-        k = rng.integers(m, size=b)
-        children[np.arange(b), k] += step[:, None] * rng.standard_normal((b, 4))
+        children = _children(pop, fit, b, cfg, rng)
         f_children = search.evaluate(children)
-        for child, f_child in zip(children, f_children):
-            worst = int(np.argmax(fit))  # selection removes the worst individual
-            if f_child < fit[worst]:
-                pop[worst], fit[worst] = child, f_child
+        both = np.concatenate([fit, f_children])
+        keep = np.argpartition(both, g - 1)[:g]  # selection removes the worst
+        pop[:] = np.concatenate([pop, children])[keep]
+        fit[:] = both[keep]
         search.note(fit.min())
 
 
-def _hill_climb(search: _Search, x: np.ndarray, fx: float, rng: np.random.Generator,
-                tries: int = 4, step0_rad: float = 0.05, block_every: int = 3) -> tuple[np.ndarray, float]:
-    """Local hill-climbing on one trajectory, mostly one configuration per candidate.
-
-    Configurations of one parity are perturbed in the same batch; since a configuration
-    meets only its neighbours in f_d, the accepted changes add up exactly. Each
-    configuration keeps its own step size (grown on success, shrunk on failure) and a
-    learned direction (a running mean of accepted steps) that follows the ridge its
-    redundant joint leaves in the fitness landscape. Every ``block_every``-th batch moves
-    runs of neighbouring configurations together, along their learned directions.
-    """
-    m = len(x)
-    sigma = np.full(m, step0_rad)
-    direction = np.zeros((m, 4))
-    parity, rounds = 0, 0
-    while True:
-        rounds += 1
-        block = block_every > 0 and rounds % block_every == 0
-        ks = np.arange(m) if block else np.arange(parity, m, 2)
-        if not block:
-            parity ^= 1
-        n = len(ks) * tries if not block else 2 * tries
-        if search.left() < n:
-            n = search.left()
-            if n < 1:
-                break
-            ks = ks[: max(1, n // tries)] if not block else ks
-        cands = np.repeat(x[None], n, axis=0)
-        if block:
-            # A run of neighbouring configurations steps together (a collective move along the ridges).
-            start = rng.integers(m, size=n)
-            length = rng.integers(2, m + 1, size=n)
-            idx = np.arange(m)
-            mask = (idx[None] >= start[:, None]) & (idx[None] < (start + length)[:, None])
-            scale = rng.standard_normal(n)[:, None, None]
-            noise = 0.3 * sigma[None, :, None] * rng.standard_normal((n, m, 4))
-            cands += mask[:, :, None] * (scale * direction[None] * 2.0 + noise)
-        else:
-            n = len(ks) * tries if n >= len(ks) * tries else n
-            ks = ks[: int(np.ceil(n / tries))]
-            kk = np.repeat(ks, tries)[:n]
-            steps = sigma[kk, None] * rng.standard_normal((n, 4))
-            first = np.arange(0, n, tries)
-            steps[first] = 1.5 * direction[kk[first]] + 0.3 * steps[first]
-            cands[np.arange(n), kk] += steps
-        f = search.evaluate(cands)
-        if block:
-            i = int(np.argmin(f))
-            if f[i] < fx:
-                delta = cands[i] - x
-                moved = np.any(delta != 0.0, axis=1)
-                direction[moved] = 0.6 * direction[moved] + 0.4 * delta[moved]
-                x, fx = cands[i].copy(), float(f[i])
-            search.note(fx)
+def _distinct_best(pop: np.ndarray, fit: np.ndarray, k: int, tried: set[int], min_gap_rad: float = 0.05) -> np.ndarray:
+    """Indices of up to k best individuals not yet ``tried``, skipping near-copies of one already taken."""
+    taken: list[int] = []
+    for i in np.argsort(fit):
+        if int(i) in tried:
             continue
-        f_before = fx
-        for k in ks:
-            rows = np.flatnonzero(kk == k)
-            j = rows[np.argmin(f[rows])]
-            if f[j] < f_before:
-                delta = cands[j, k] - x[k]
-                x[k] = cands[j, k]
-                fx += f[j] - f_before  # independent changes (same parity) add up exactly
-                direction[k] = 0.6 * direction[k] + 0.4 * delta
-                sigma[k] *= 1.5
-            else:
-                direction[k] *= 0.5
-                sigma[k] *= 0.75
-        np.clip(sigma, 1e-6, 0.5, out=sigma)
-        search.note(fx)
-    return x, float(fx)
+        if all(np.max(np.abs(pop[i] - pop[j])) > min_gap_rad for j in taken):
+            taken.append(int(i))
+            if len(taken) == k:
+                break
+    return np.array(taken)
+
+
+def local_search(search: _Search, starts: np.ndarray, f_starts: np.ndarray, max_iterations: int,
+                 stall_rel: float = 1e-9) -> tuple[np.ndarray, float]:
+    """Damped Gauss-Newton from each start (k, m, 4) in one batch, then reach-restoring steps.
+
+    Each iteration costs k (Jacobian + one evaluation); it ends after ``max_iterations``, when
+    the budget is spent or no start has improved by more than ``stall_rel`` (relative) three
+    times running. The last steps close the remaining distance to the targets with f_d left
+    aside, kept while f_p falls (docs/learning.md).
+    """
+    fitness = search.fitness
+    x, fx = starts.copy(), f_starts.copy()
+    k = len(x)
+    gn = GaussNewton(fitness, search.lo, search.hi, k)
+    cost = k * (JACOBIAN_COST_EVALS + 1)
+    polish_cost = 2 * (JACOBIAN_COST_EVALS + 1)
+    stalled, it = 0, 0
+    while search.left() >= cost + polish_cost and stalled < 3 and it < max_iterations:
+        it += 1
+        cand = gn.step(x)
+        search.used += k * JACOBIAN_COST_EVALS
+        fc = search.evaluate(cand)
+        ok = fc < fx
+        gain = np.max(np.where(ok, (fx - fc) / np.maximum(fx, 1e-300), 0.0))
+        gn.accepted(ok)
+        x[ok], fx[ok] = cand[ok], fc[ok]
+        stalled = stalled + 1 if gain < stall_rel else 0
+        search.note(fx.min())
+    best = int(np.argmin(fx))
+    xb, fb = x[best], float(fx[best])
+    f_p, _ = fitness.terms(xb)
+    while search.left() >= JACOBIAN_COST_EVALS + 1:
+        cand = restore(fitness.arm, xb, fitness.targets_m, search.lo, search.hi)
+        search.used += JACOBIAN_COST_EVALS
+        fc = float(search.evaluate(cand[None])[0])
+        fp_c, _ = fitness.terms(cand)
+        better = fp_c < 0.999 * f_p
+        if better:
+            xb, fb, f_p = cand, fc, fp_c
+        search.history.append((search.used, fb))
+        if not better:
+            break
+    return xb, fb
 
 
 def plan(targets, arm: str, *, initial=None, seed: int = 0, evaluations: int = 5000, population: int = 200,
-         start=None, config: Ssga2Config | None = None) -> PlanResult:
+         start=None, config: Ssga2Config | None = None, times_s=None) -> PlanResult:
     """Plan a trajectory whose end effector passes through ``targets`` (m, 3) in metres.
 
     ``initial`` (m, 4) in rad is the knowledge base's trajectory for the selected node (None:
-    the neutral pose); ``start`` (4,) the current configuration, if f_d should include it.
+    the neutral pose); ``start`` (4,) the current configuration, if f_d should include it;
+    ``times_s`` (m,) when each target is to be reached (from the gesture's start), carried
+    into the result for the player.
     """
     cfg = config or Ssga2Config()
     if arm not in ARM_JOINTS:
@@ -192,16 +196,63 @@ def plan(targets, arm: str, *, initial=None, seed: int = 0, evaluations: int = 5
         raise PlanError(f"population must be an integer >= 2, got {population!r}")
     if not isinstance(evaluations, int) or evaluations < population:
         raise PlanError(f"evaluations must be an integer >= population ({population}), got {evaluations!r}")
-    rng = np.random.default_rng(seed)
-    lo, hi = arm_limits(arm)
+    if times_s is not None:
+        times_s = np.array(times_s, dtype=float)
+        if times_s.shape != (m,) or not np.all(np.isfinite(times_s)) or times_s[0] != 0.0 \
+                or np.any(np.diff(times_s) <= 0):
+            raise PlanError(f"times_s must be {m} strictly increasing finite seconds starting at 0.0")
+    res = search_trajectory(fitness, init, np.random.default_rng(seed), evaluations, population, cfg)
+    return res if times_s is None else replace(res, times_s=times_s)
+
+
+def resample_trajectory(trajectory_rad: np.ndarray, times_s: np.ndarray | None, new_times_s: np.ndarray) -> np.ndarray:
+    """A stored trajectory (k, 4) read at other times (m,): both time bases scaled to [0, 1].
+
+    How a node's best trajectory becomes theta^INIT (eq. 6) for a gesture whose m differs.
+    Untimed trajectories count as evenly spread.
+    """
+    traj = np.asarray(trajectory_rad, dtype=float)
+    old = np.linspace(0.0, 1.0, len(traj)) if times_s is None else np.asarray(times_s, dtype=float)
+    old = (old - old[0]) / max(old[-1] - old[0], 1e-12)
+    new = np.asarray(new_times_s, dtype=float)
+    new = (new - new[0]) / max(new[-1] - new[0], 1e-12)
+    return np.stack([np.interp(new, old, traj[:, j]) for j in range(traj.shape[1])], axis=-1)
+
+
+def search_trajectory(fitness: TrajectoryFitness, init: np.ndarray, rng: np.random.Generator, evaluations: int,
+                      population: int, cfg: Ssga2Config, evolve=steady_state) -> PlanResult:
+    """The search behind :func:`plan`; ``evolve`` is the GA phase (the ablation benchmark swaps it)."""
+    lo, hi = arm_limits(fitness.arm)
     search = _Search(fitness, lo, hi, evaluations)
-    pop = _initial_population(np.clip(init, lo, hi), population, cfg.init_noise_rad, rng)
+    # The GA phase gets ga_share of the budget; at least half of it goes to the steady-state loop.
+    ga_end = max(2, int(round(cfg.ga_share * evaluations)))
+    g = max(2, min(population, ga_end // 2))
+    pop = _initial_population(np.clip(init, lo, hi), g, cfg.init_noise_rad, rng)
     fit = search.evaluate(pop)
     search.note(fit.min())
-    ga_end = max(search.used, int(round(cfg.ga_share * evaluations)))
-    _steady_state(search, pop, fit, ga_end, cfg, rng)
-    elite = int(np.argmin(fit))
-    x, fx = _hill_climb(search, pop[elite].copy(), float(fit[elite]), rng)
+    evolve(search, pop, fit, ga_end, cfg, rng)
+    ga_fitness = float(fit.min())
+    x, fx = pop[int(np.argmin(fit))].copy(), ga_fitness
+    tried: set[int] = set()
+    rounds = 0
+    # Local search from the best distinct individuals; the next ones while the hand is off its
+    # targets (a poor basin) and the budget lasts.
+    while search.left() >= cfg.local_starts * (JACOBIAN_COST_EVALS + 1) + 2 * (JACOBIAN_COST_EVALS + 1):
+        chosen = _distinct_best(pop, fit, cfg.local_starts, tried)
+        if len(chosen) == 0:
+            break
+        tried.update(int(i) for i in chosen)
+        xl, fl = local_search(search, pop[chosen].copy(), fit[chosen].copy(), cfg.local_iterations)
+        if fl < fx:
+            x, fx = xl, fl
+        rounds += 1
+        if rounds >= cfg.local_rounds and np.max(fitness.errors_m(x)) < REACHED_M:
+            break
+    if search.history[-1][0] == search.used:
+        search.history[-1] = (search.used, float(fx))  # the history ends at the result
+    else:
+        search.history.append((search.used, float(fx)))
     f_p, f_d = fitness.terms(x)
     return PlanResult(trajectory_rad=x, fitness=float(fx), f_p=float(f_p), f_d=float(f_d),
-                      errors_m=fitness.errors_m(x), history=np.array(search.history), evaluations=search.used)
+                      errors_m=fitness.errors_m(x), history=np.array(search.history), evaluations=search.used,
+                      ga_fitness=ga_fitness)

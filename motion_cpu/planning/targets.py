@@ -43,8 +43,14 @@ def image_path_to_targets(path_uv: np.ndarray, arm: str, m: int | None = None, *
                           config: Ssga2Config = Ssga2Config()) -> np.ndarray:
     """Targets (m, 3) in metres, base frame, for a hand path (n, 2) in image pixels (u right, v down)."""
     m = config.intermediate_points if m is None else m
+    return map_to_plane(resample(path_uv, m), arm, image_size=image_size, config=config)
+
+
+def map_to_plane(pts: np.ndarray, arm: str, *, image_size: tuple[int, int] = (160, 120),
+                 config: Ssga2Config = Ssga2Config()) -> np.ndarray:
+    """Image points (m, 2) in pixels -> targets (m, 3) in the arm's vertical plane, as a mirror image."""
+    m = len(pts)
     width, height = image_size
-    pts = resample(path_uv, m)
     scale_m_px = 2.0 * config.target_half_size_m / max(width, height)
     center = plane_center_m(arm, config)
     du = pts[:, 0] - width / 2.0
@@ -69,3 +75,93 @@ def reachable_path(arm: str, m: int, rng: np.random.Generator, *, amplitude_rad:
     traj = mid + amp[0] * np.sin(2.0 * np.pi * s + phase[0]) + 0.5 * amp[1] * np.sin(4.0 * np.pi * s + phase[1])
     traj = np.clip(traj, lo, hi)
     return traj, kinematics.forward(arm, traj)
+
+
+def _douglas_peucker(path: np.ndarray, tolerance: float) -> list[int]:
+    """Indices of the vertices a polyline keeps within ``tolerance`` (its turning points and stroke ends)."""
+    keep = {0, len(path) - 1}
+    stack = [(0, len(path) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        seg = path[b] - path[a]
+        rel = path[a + 1:b] - path[a]
+        length = np.linalg.norm(seg)
+        if length > 0:
+            dist = np.abs(seg[0] * rel[:, 1] - seg[1] * rel[:, 0]) / length
+        else:
+            dist = np.linalg.norm(rel, axis=1)
+        i = int(np.argmax(dist))
+        if dist[i] > tolerance:
+            keep.add(a + 1 + i)
+            stack += [(a, a + 1 + i), (a + 1 + i, b)]
+    return sorted(keep)
+
+
+def gesture_points(path_uv: np.ndarray, timestamps_s: np.ndarray, config: Ssga2Config = Ssga2Config()
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Points (m, 2) along a hand path and the times (m,) the hand passed them, m chosen by the path.
+
+    Kept: the turning points and stroke ends (Douglas-Peucker within ``shape_tolerance`` of the
+    path's extent) and where the hand comes to rest or sets off. Every gap longer than
+    1/(``intermediate_points`` - 1) of the path's length or duration is then split evenly, so
+    both the shape and the speed profile are carried; m stays within [``intermediate_points``,
+    ``max_points``] (the tolerance relaxes).
+    Times are seconds from the gesture's start: the first is 0.0, the last its duration.
+    """
+    path = np.asarray(path_uv, dtype=float)
+    t = np.asarray(timestamps_s, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 2 or len(path) < 2 or not np.all(np.isfinite(path)):
+        raise TargetError(f"a hand path must be a finite array (n >= 2, 2), got shape {path.shape}")
+    if t.shape != (len(path),) or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise TargetError("timestamps_s must be one strictly increasing finite time per path sample")
+    t = t - t[0]
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    extent = float(np.linalg.norm(path.max(axis=0) - path.min(axis=0)))
+    m_min, m_max = config.intermediate_points, config.max_points
+    tolerance = config.shape_tolerance * max(extent, 1e-9)
+    # Where the hand comes to rest and where it sets off again: the robot pauses there too.
+    step = np.diff(cum)
+    resting = step < 0.05 * max(float(np.median(step)), 1e-12)
+    change = np.flatnonzero(np.diff(resting.astype(int)))
+    stops = {int(i) + 1 for i in change}
+    while True:
+        # Positions along the sample index (a continuous parameter), so times interpolate exactly.
+        params = [float(i) for i in sorted(set(_douglas_peucker(path, tolerance)) | stops)]
+        length_step = cum[-1] / (m_min - 1)
+        time_step = t[-1] / (m_min - 1)
+        idx = np.arange(len(path), dtype=float)
+        measure = cum / max(length_step, 1e-12) + t / time_step
+        out = [params[0]]
+        for a, b in zip(params[:-1], params[1:]):
+            gap_len = np.interp(b, idx, cum) - np.interp(a, idx, cum)
+            gap_t = np.interp(b, idx, t) - np.interp(a, idx, t)
+            pieces = int(np.ceil(max(gap_len / max(length_step, 1e-12), gap_t / time_step) - 1e-9))
+            if pieces > 1:
+                # Split evenly in length + time (strictly increasing): by arc length where the hand
+                # moved, by time where it dwelt.
+                lo, hi = int(a), int(b) + 1
+                even = np.linspace(np.interp(a, idx, measure), np.interp(b, idx, measure), pieces + 1)[1:-1]
+                inner = np.interp(even, measure[lo:hi], idx[lo:hi])
+                out += inner.tolist()
+            out.append(b)
+        if len(out) <= m_max or tolerance > extent:
+            break
+        tolerance *= 1.5
+    u = np.asarray(out)
+    if len(u) > m_max:
+        u = np.interp(np.linspace(0, len(u) - 1, m_max), np.arange(len(u)), u)
+    elif len(u) < m_min:
+        u = np.interp(np.linspace(0, len(u) - 1, m_min), np.arange(len(u)), u)
+    u = np.unique(u)  # strictly increasing sample positions
+    pts = np.stack([np.interp(u, idx, path[:, 0]), np.interp(u, idx, path[:, 1])], axis=-1)
+    return pts, np.interp(u, idx, t)
+
+
+def gesture_targets(path_uv: np.ndarray, timestamps_s: np.ndarray, arm: str, *,
+                    image_size: tuple[int, int] = (160, 120),
+                    config: Ssga2Config = Ssga2Config()) -> tuple[np.ndarray, np.ndarray]:
+    """Targets (m, 3) in metres and their times (m,) in s for a demonstrated gesture (see gesture_points)."""
+    pts, times_s = gesture_points(path_uv, timestamps_s, config)
+    return map_to_plane(pts, arm, image_size=image_size, config=config), times_s

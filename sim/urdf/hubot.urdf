@@ -2,7 +2,10 @@
 <!-- Hubot: a child-sized partner robot. Mobile base with two driven wheels, body,
      pan-tilt head with a camera, two 4-DOF arms with 1-DOF grippers.
      Frames: x forward, y left, z up; base_link origin on the floor under the body centre.
-     Joint names and limits agree with common/joints.py (tests/test_joints_urdf.py checks). -->
+     Joint names and limits agree with common/joints.py (tests/test_joints_urdf.py checks).
+     The left arm mirrors the right through the x-z plane: each left joint axis is the right
+     one reflected (y -> -y) and negated, since a reflection reverses the sense of rotation,
+     so equal joint angles give mirror-image poses. -->
 <robot name="hubot">
   <material name="white"><color rgba="0.9 0.9 0.92 1"/></material>
   <material name="grey"><color rgba="0.4 0.4 0.45 1"/></material>
@@ -149,7 +152,7 @@
   </link>
   <joint name="l_upper_arm_yaw" type="revolute">
     <parent link="l_shoulder_roll_link"/><child link="l_upper_arm"/>
-    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 -1"/>
     <limit lower="-1.5" upper="1.5" effort="5.0" velocity="3.0"/>
     <dynamics damping="0.05"/>
   </joint>

@@ -1,8 +1,10 @@
 """Helper process for the SIGKILL test: writes trials to a knowledge base until killed.
 
-Usage: python kb_writer.py DATA_DIR. After each commit prints ``committed <id>``; then it
-starts the next trial's transaction, writes part of it, prints ``mid <n>`` and blocks on
-stdin, so the parent can kill it inside an open transaction.
+Usage: python kb_writer.py DATA_DIR COMMITS [explicit|record]. After each commit prints
+``committed <id>``; then it starts the next trial, writes part of it, prints ``mid <n>`` and
+blocks on stdin, so the parent can kill it half-way: ``explicit`` inside a transaction of its
+own, ``record`` inside ``record_trial`` itself (after the maps and the node are written, as
+the history row is about to be).
 """
 import sys
 
@@ -27,6 +29,13 @@ def main() -> None:
             trial_id = kb.record_trial(**trial_values(n))
             print(f"committed {trial_id}", flush=True)
         v = trial_values(commits)
+        if len(sys.argv) > 3 and sys.argv[3] == "record":
+            def stall(*args, **kwargs):
+                print(f"mid {commits}", flush=True)
+                sys.stdin.readline()  # the parent kills us here, inside record_trial
+            kb.add_trial = stall
+            kb.record_trial(**v)
+            return
         with kb.transaction():
             kb.put_array("som_weights", v["som_weights"])
             kb.put_node(v["node"], v["arm"], v["trajectory_rad"], -1.0)

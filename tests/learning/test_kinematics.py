@@ -45,10 +45,26 @@ def test_fk_shapes_and_known_poses():
     assert np.allclose(down, shoulder + [0.0, 0.0, -0.38], atol=1e-9)
     # Shoulder pitch +pi/2 points the straight arm forward (+x).
     assert np.allclose(forward("right", [np.pi / 2, 0, 0, 0]), shoulder + [0.38, 0.0, 0.0], atol=1e-9)
-    # The arms are mirror images in y (the roll axes are mirrored in the URDF; yaw turns the other way).
+    # The arms are mirror images in y at equal joint angles (the URDF mirrors every axis).
     q = np.array([0.7, 0.4, -0.3, 1.1])
-    r, l = forward("right", q), forward("left", q * [1, 1, -1, 1])
+    r, l = forward("right", q), forward("left", q)
     assert np.allclose([r[0], -r[1], r[2]], l, atol=1e-9)
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+def test_analytic_jacobian_matches_finite_differences(arm):
+    lo, hi = arm_limits(arm)
+    q = np.random.default_rng(3).uniform(lo, hi, size=(6, 10, 4))
+    pos, jac = kinematics.jacobian(arm, q)
+    assert np.allclose(pos, forward(arm, q), atol=1e-12)
+    eps = 1e-6
+    for k in range(4):
+        dq = np.zeros(4)
+        dq[k] = eps
+        numeric = (forward(arm, q + dq) - forward(arm, q - dq)) / (2 * eps)
+        assert np.allclose(jac[..., k], numeric, atol=1e-8)
+    with pytest.raises(KinematicsError):
+        kinematics.jacobian(arm, np.zeros(3))
 
 
 def test_fk_rejects_bad_input():

@@ -1,9 +1,10 @@
-"""SSGA-2: eq. (6)-(7) by hand, joint limits, reproducibility, convergence on reachable paths."""
+"""SSGA-2: eq. (6)-(7) by hand, joint limits, reproducibility, convergence, and what the GA phase does."""
 import numpy as np
 import pytest
 
+from common.config.learning import Ssga2Config
 from common.joints import arm_limits
-from motion_cpu.planning import kinematics
+from motion_cpu.planning import kinematics, ssga2
 from motion_cpu.planning.fitness import TrajectoryFitness
 from motion_cpu.planning.targets import reachable_path
 from motion_cpu.planning.ssga2 import PlanError, _initial_population, neutral_trajectory, plan
@@ -40,22 +41,110 @@ def test_plan_reaches_reachable_path_within_limits_and_is_reproducible():
     assert not np.array_equal(a.trajectory_rad, c.trajectory_rad)
     lo, hi = arm_limits("right")
     assert np.all(a.trajectory_rad >= lo) and np.all(a.trajectory_rad <= hi)
-    assert a.mean_error_m < 5e-3
-    assert a.evaluations == 5000
+    # Measured on the benchmark's paths: ~1e-8 mm median, worst < 1e-6 mm (docs/benchmarks.md).
+    assert a.mean_error_m < 1e-6 and np.max(a.errors_m) < 1e-5
+    assert 1000 < a.evaluations <= 5000
     # History: evaluations increase, best fitness never gets worse, and it ends at the result.
     h = a.history
-    assert np.all(np.diff(h[:, 0]) > 0) and np.all(np.diff(h[:, 1]) <= 0) and h[-1, 0] == 5000
+    assert np.all(np.diff(h[:, 0]) > 0) and np.all(np.diff(h[:, 1]) <= 0) and h[-1, 0] == a.evaluations
     assert h[-1, 1] == pytest.approx(a.fitness, abs=1e-9)
     assert a.fitness == pytest.approx(a.f_p + 0.05 * a.f_d, abs=1e-9)
     assert a.fitness < h[0, 1]
 
 
+def test_steady_state_loop_runs_at_a_small_budget():
+    _, targets = reachable_path("right", 10, np.random.default_rng(3))
+    res = plan(targets, "right", seed=1, evaluations=1000)
+    # The GA phase (200 evaluations at ga_share 0.2) is half initial population, half steady-state loop.
+    ga_rows = res.history[res.history[:, 0] <= 200]
+    assert len(ga_rows) >= 3 and ga_rows[-1, 0] == 200
+    assert res.ga_fitness < res.history[0, 1]
+
+
+def _ga_phase(problem: int, evolve, evaluations: int = 3000) -> tuple[float, float, float]:
+    """Initial population (200, eq. 6) then ``evolve`` up to ``evaluations``: best f before, after; worst's change."""
+    cfg = Ssga2Config()
+    _, targets = reachable_path("right", 10, np.random.default_rng(50 + problem))
+    lo, hi = arm_limits("right")
+    search = ssga2._Search(TrajectoryFitness(targets, "right", cfg.eta), lo, hi, evaluations)
+    rng = np.random.default_rng(problem)
+    pop = _initial_population(neutral_trajectory("right", 10), cfg.population, cfg.init_noise_rad, rng)
+    fit = search.evaluate(pop)
+    best0, worst0 = fit.min(), fit.max()
+    evolve(search, pop, fit, evaluations, cfg, rng)
+    assert search.used == evaluations
+    assert np.allclose(fit, search.fitness(pop))  # the population and its fitness agree
+    return best0, float(fit.min()), float(fit.max()) - worst0
+
+
+def _sampling(draw):
+    """A control GA phase: children drawn by ``draw(rng, n, shape, search)``, with the same selection."""
+    def evolve(search, pop, fit, evaluations, cfg, rng):
+        g = len(pop)
+        while search.used < evaluations:
+            children = draw(rng, min(cfg.batch, evaluations - search.used), pop.shape[1:], search)
+            both = np.concatenate([fit, search.evaluate(children)])
+            keep = np.argsort(both)[:g]
+            pop[:], fit[:] = np.concatenate([pop, children])[keep], both[keep]
+    return evolve
+
+
+# Random sampling as eq. 6 draws the initial population, and uniformly within the joint limits.
+_EQ6_DRAWS = _sampling(lambda rng, n, shape, search: neutral_trajectory("right", shape[0])[None]
+                       + Ssga2Config().init_noise_rad * rng.standard_normal((n,) + shape))
+_UNIFORM_DRAWS = _sampling(lambda rng, n, shape, search: rng.uniform(search.lo, search.hi, (n,) + shape))
+
+
+@pytest.mark.parametrize("problem", range(6))
+def test_evolution_beats_random_sampling_at_equal_evaluations(problem):
+    # Measured at 3000 evaluations: the loop's best is 0.15-0.34 of eq.-6 sampling's, 0.18-0.59 of uniform's.
+    best0, best_ga, worse_ga = _ga_phase(problem, ssga2.steady_state)
+    _, best_eq6, _ = _ga_phase(problem, _EQ6_DRAWS)
+    _, best_uniform, _ = _ga_phase(problem, _UNIFORM_DRAWS)
+    assert best_ga < 0.75 * min(best_eq6, best_uniform)
+    assert best_ga < 0.5 * best0       # the elite improved (the best is kept, children are bred from it)
+    assert worse_ga <= 0.0             # selection removed the worst: the worst never got worse
+
+
+def test_mutation_step_adapts_to_the_parents_fitness():
+    # Identical individuals, so a child differs from them only by its mutation, of size step * N(0, 1).
+    cfg = Ssga2Config()
+    pop = np.zeros((200, 10, 4))
+
+    def spread(fit):
+        kids = ssga2._children(pop, fit, 2000, cfg, np.random.default_rng(1))
+        return np.median(np.abs(kids[kids != 0.0])) / 0.6745  # the std of the mutation
+
+    one_good = np.ones(200)
+    one_good[0] = 0.0   # every other parent is as bad as the population gets: large steps
+    one_bad = np.zeros(200)
+    one_bad[0] = 1.0    # every other parent is as good as the best: small steps
+    assert spread(one_good) == pytest.approx(cfg.mutation_max_rad, rel=0.1)
+    assert spread(one_bad) == pytest.approx(cfg.mutation_min_rad, rel=0.1)
+
+
+def test_children_inherit_from_the_elite():
+    # Elite crossover: about half of each child's configurations are the elite's, unchanged but one.
+    cfg = Ssga2Config()
+    rng = np.random.default_rng(0)
+    pop = rng.uniform(-1, 1, (200, 10, 4))
+    fit = rng.uniform(1, 2, 200)
+    fit[17] = 0.5
+    kids = ssga2._children(pop, fit, 400, cfg, rng)
+    from_elite = np.all(kids == pop[17][None], axis=2).mean()
+    assert 0.4 < from_elite < 0.5  # 1/2 per configuration, less the one mutated configuration
+    # Mutation changes exactly one configuration of each child (it is found in no individual).
+    same = np.all(kids[:, :, None, :] == np.swapaxes(pop, 0, 1)[None], axis=3).any(axis=2)  # (400, 10)
+    assert np.all((~same).sum(axis=1) == 1)
+
+
 def test_plan_starts_from_knowledge_base_trajectory():
+    # A warm start (eq. 6 around a stored trajectory) reaches exactly even when the budget is tiny.
     truth, targets = reachable_path("left", 10, np.random.default_rng(4))
-    warm = plan(targets, "left", initial=truth + 0.02, evaluations=1000, seed=0)
-    cold = plan(targets, "left", evaluations=1000, seed=0)
-    assert warm.mean_error_m < cold.mean_error_m
-    assert warm.mean_error_m < 2e-3
+    warm = plan(targets, "left", initial=truth + 0.02, evaluations=300, population=100, seed=0)
+    cold = plan(targets, "left", evaluations=300, population=100, seed=0)
+    assert warm.ga_fitness < 0.5 * cold.ga_fitness
+    assert warm.mean_error_m < 1e-6
 
 
 def test_targets_out_of_reach_clip_to_limits():
@@ -76,3 +165,11 @@ def test_plan_rejects_bad_arguments():
     with pytest.raises(PlanError):
         plan(targets, "right", evaluations=10, population=200)
     assert neutral_trajectory("right", 3).shape == (3, 4)
+
+
+def test_more_local_rounds_never_return_a_worse_plan():
+    _, targets = reachable_path("right", 10, np.random.default_rng(7))
+    one = plan(targets, "right", seed=2, config=Ssga2Config(local_rounds=1))
+    three = plan(targets, "right", seed=2, config=Ssga2Config(local_rounds=3))
+    assert three.evaluations > one.evaluations  # the later rounds ran
+    assert three.fitness <= one.fitness + 1e-12

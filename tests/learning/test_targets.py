@@ -37,3 +37,63 @@ def test_whole_image_maps_to_reachable_targets(arm):
     targets = image_path_to_targets(corners, arm, 8)
     res = plan(targets, arm, seed=1, evaluations=20000)
     assert np.max(res.errors_m) < 2e-3
+
+
+def _timed(path_xy, rate_hz=30.0):
+    from evaluation.synthetic_gestures import plane_to_image
+    uv = plane_to_image(np.asarray(path_xy, dtype=float))
+    return uv, np.arange(len(uv)) / rate_hz
+
+
+def test_gesture_points_are_timed_like_the_demonstration():
+    from motion_cpu.planning.targets import gesture_points
+    from sim.gesture_library import generate
+
+    uv, t = _timed(generate("wave"))
+    t = t + 12.5  # timestamps need not start at zero
+    pts, times = gesture_points(uv, t)
+    assert times[0] == 0.0 and times[-1] == pytest.approx(t[-1] - t[0]) and np.all(np.diff(times) > 0)
+    # Each point is where the hand was at its time.
+    for p, s in zip(pts, times):
+        assert np.allclose(p, [np.interp(s, t - t[0], uv[:, k]) for k in range(2)], atol=1e-9)
+    # Both ends and every reversal of the wave are kept (its turning points).
+    du = np.diff(uv[:, 0])
+    turns = [0, len(uv) - 1] + [i + 1 for i in range(len(du) - 1) if du[i] * du[i + 1] < 0]
+    assert len(turns) == 6
+    for turn in turns:
+        assert np.min(np.linalg.norm(pts - uv[turn], axis=1)) < 1e-9
+
+
+def test_the_number_of_points_follows_the_path_within_the_budget():
+    from motion_cpu.planning.targets import gesture_points
+
+    cfg = Ssga2Config()
+    line = np.stack([np.linspace(-0.8, 0.8, 60), np.zeros(60)], axis=-1)
+    zigzag = np.stack([np.linspace(-0.8, 0.8, 120), 0.5 * np.sign(np.sin(np.linspace(0, 10 * np.pi, 120)))], axis=-1)
+    n_line = len(gesture_points(*_timed(line), cfg)[0])
+    n_zigzag = len(gesture_points(*_timed(zigzag), cfg)[0])
+    assert n_line == cfg.intermediate_points
+    assert cfg.intermediate_points < n_zigzag <= cfg.max_points
+    tight = Ssga2Config(max_points=12)
+    assert cfg.intermediate_points <= len(gesture_points(*_timed(zigzag), tight)[0]) <= 12
+
+
+def test_a_pause_keeps_its_time():
+    # The hand rests for 1 s in the middle of a straight stroke: the points keep the pause.
+    from motion_cpu.planning.targets import gesture_points
+
+    xs = np.concatenate([np.linspace(-0.8, 0.0, 30), np.zeros(30), np.linspace(0.0, 0.8, 30)])
+    uv, t = _timed(np.stack([xs, np.zeros_like(xs)], axis=-1))
+    pts, times = gesture_points(uv, t)
+    at_rest = np.abs(pts[:, 0] - 80.0) < 1e-9
+    assert times[at_rest].max() - times[at_rest].min() > 0.9
+
+
+def test_gesture_points_reject_bad_input():
+    from motion_cpu.planning.targets import gesture_points
+
+    uv, t = _timed(np.zeros((5, 2)) + [0.1, 0.2])
+    with pytest.raises(TargetError):
+        gesture_points(uv, t[::-1])
+    with pytest.raises(TargetError):
+        gesture_points(uv[:1], t[:1])

@@ -1,0 +1,147 @@
+"""Benchmark: reproduction fidelity of every library gesture (and CSV gestures), both arms, before and after.
+
+Run ``python -m bench.bench_fidelity [GESTURE.csv ...]`` (or ``--quick``). For each gesture and
+arm: the glove path as the camera sees it -> SSGA-2 targets -> plan -> the clip the player
+plays (configuration i at times_s[i], linear in joint space between them) sampled at 100 Hz
+-> forward kinematics -> :func:`evaluation.fidelity.compare_paths` against the glove path.
+"before": m = 10 configurations evenly by arc length, spread evenly over the gesture's
+duration; "after": m and the times chosen from the gesture (``Ssga2Config.follow_gesture``).
+"limited": the "after" clip streamed at 100 Hz through the actuator path's trajectory
+generator (``motion_cpu.actuation.limiter.JointLimiter``: the joint table's velocity,
+acceleration and jerk limits), as the servos will be commanded. Each gesture is shown at the
+library's even phase speed and with a varied speed profile (the hand speeding up and
+slowing down, +-40 %). Writes ``bench/results/fidelity.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from common.config.learning import Ssga2Config  # noqa: E402
+from evaluation.fidelity import compare_paths  # noqa: E402
+from evaluation.synthetic_gestures import plane_to_image  # noqa: E402
+from common.joints import ARM_JOINTS, BY_NAME  # noqa: E402
+from motion_cpu.actuation.limiter import JointLimiter  # noqa: E402
+from motion_cpu.actuation.player import Clip  # noqa: E402
+from motion_cpu.planning import kinematics, ssga2  # noqa: E402
+from motion_cpu.planning.targets import gesture_targets, image_path_to_targets  # noqa: E402
+from sim.gesture_library import GESTURE_NAMES, generate, load_csv  # noqa: E402
+from bench.report import write_json  # noqa: E402
+
+RESULTS = ROOT / "bench" / "results" / "fidelity.json"
+RATE_HZ = 30.0
+PLAYBACK_HZ = 100.0
+DURATION_S = 2.5
+
+
+def demonstration(path_xy: np.ndarray, warp: float) -> tuple[np.ndarray, np.ndarray]:
+    """A glove path in pixels and its sample times; ``warp`` > 0 varies the hand's speed along the path."""
+    n = len(path_xy)
+    phase = np.arange(n) / (n - 1)
+    # Time as a smooth, increasing function of the path's phase: speed varies by about +-warp.
+    t = (phase + warp / (2 * np.pi) * np.sin(2 * np.pi * phase)) * (n - 1) / RATE_HZ
+    return plane_to_image(path_xy), t
+
+
+def limited(arm: str, q: np.ndarray) -> np.ndarray:
+    """Joint positions (k, 4) streamed at PLAYBACK_HZ through the actuator path's limits."""
+    names = ARM_JOINTS[arm]
+    otg = JointLimiter([BY_NAME[n] for n in names], 1.0 / PLAYBACK_HZ)
+    otg.reset(dict(zip(names, q[0])))
+    return np.array([[otg.step(dict(zip(names, row)))[n] for n in names] for row in q])
+
+
+def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The robot hand path (k, 3) and its times (k,) as the player would play the plan; and m."""
+    after = stage != "before"
+    cfg = Ssga2Config()
+    duration = float(t[-1] - t[0])
+    if after:
+        targets, times = gesture_targets(uv, t, arm, config=cfg)
+        res = ssga2.plan(targets, arm, seed=seed, config=cfg, times_s=times)
+        clip = Clip(arm, res.trajectory_rad, res.times_s)
+    else:
+        targets = image_path_to_targets(uv, arm, 10, config=replace(cfg, intermediate_points=10))
+        res = ssga2.plan(targets, arm, seed=seed, config=cfg)
+        clip = Clip.spread(arm, res.trajectory_rad, duration)
+    ts = np.arange(0.0, clip.duration_s + 1e-9, 1.0 / PLAYBACK_HZ)
+    q = np.array([clip.at(x) for x in ts])
+    if stage == "limited":
+        q = limited(arm, q)
+    return kinematics.forward(arm, q), ts, len(res.trajectory_rad)
+
+
+def gestures(csv_paths: list[str], quick: bool) -> list[tuple[str, np.ndarray]]:
+    """(name, path in the person's plane) for the library (and the CSV files given)."""
+    n = int(round(DURATION_S * RATE_HZ))
+    names = GESTURE_NAMES[:3] if quick else GESTURE_NAMES
+    out = [(name, np.vstack([generate(name, duration_s=DURATION_S, rate_hz=RATE_HZ),
+                             generate(name, duration_s=DURATION_S, rate_hz=RATE_HZ)[:1]]))
+           for name in names]  # closed shapes end where they began
+    for p in csv_paths:
+        out.append((Path(p).stem, load_csv(p, rate_hz=RATE_HZ)))
+    assert all(len(path) >= 2 for _, path in out) and n > 0
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    """Every gesture x speed profile x arm, before and after; print the table, write the JSON."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("csv", nargs="*", help="gesture CSV files (columns x,y or t,x,y; see sim/gesture_library.py)")
+    ap.add_argument("--quick", action="store_true", help="3 gestures, even speed only")
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args(argv)
+    rows = []
+    warps = (0.0,) if args.quick else (0.0, 0.4)
+    for g, (name, path_xy) in enumerate(gestures(args.csv, args.quick)):
+        for warp in warps:
+            uv, t = demonstration(path_xy, warp)
+            for arm in ("right", "left"):
+                row = {"gesture": name, "speed": "varied" if warp else "even", "arm": arm}
+                for stage in ("before", "after", "limited"):
+                    t0 = time.process_time()
+                    xyz, ts, m = reproduce(uv, t, arm, stage, seed=g)
+                    plan_s = time.process_time() - t0
+                    fid = compare_paths(uv, t, xyz, ts, arm)
+                    row[stage] = {"m": m, "disparity": fid.disparity, "timing_error": fid.timing_error,
+                                  "timing_error_mean": fid.timing_error_mean, "direction_kept": fid.direction_kept,
+                                  "rotation_deg": fid.rotation_deg, "time_ms": plan_s * 1000.0}
+                rows.append(row)
+        print(f"  done {name}", file=sys.stderr, flush=True)
+    print("Fidelity: glove path -> targets -> SSGA-2 -> played clip -> FK hand path, against the glove path")
+    print(f"{'gesture':<13} {'speed':<6} {'arm':<5} | {'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} | "
+          f"{'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} {'ms':>5} | {'disp':>6} {'timing':>6} {'dir':>3}")
+    print(f"{'':<26} | {'before (m=10, untimed)':<22} | {'after (follows the gesture)':<28} | limited")
+    for r in rows:
+        b, a, lim = r["before"], r["after"], r["limited"]
+        print(f"{r['gesture']:<13} {r['speed']:<6} {r['arm']:<5} | {b['m']:>2} {b['disparity']:>6.3f} "
+              f"{b['timing_error']:>6.1%} {'yes' if b['direction_kept'] else 'NO':>3} | {a['m']:>2} "
+              f"{a['disparity']:>6.3f} {a['timing_error']:>6.1%} {'yes' if a['direction_kept'] else 'NO':>3} "
+              f"{a['time_ms']:>5.0f} | {lim['disparity']:>6.3f} {lim['timing_error']:>6.1%} "
+              f"{'yes' if lim['direction_kept'] else 'NO':>3}")
+    summary = {}
+    for stage in ("before", "after", "limited"):
+        got = [r[stage] for r in rows]
+        summary[stage] = {"disparity_max": max(a["disparity"] for a in got),
+                          "timing_error_max": max(a["timing_error"] for a in got),
+                          "direction_kept_all": all(a["direction_kept"] for a in got)}
+        print(f"{stage}: worst disparity {summary[stage]['disparity_max']:.3f}, worst timing error "
+              f"{summary[stage]['timing_error_max']:.1%}, direction kept everywhere: "
+              f"{summary[stage]['direction_kept_all']}")
+    out = {"python": platform.python_version(), "playback_hz": PLAYBACK_HZ, "rows": rows, "summary": summary}
+    write_json(args.out, out)
+    return out
+
+
+if __name__ == "__main__":
+    main()
