@@ -69,8 +69,17 @@ class FsnnConfig:
     xi_wgt: float = 0.5
     #: Each gesture is centred and scaled so its larger half-extent is this fraction of the image.
     normalise_extent: float = 0.4
-    #: Decay per frame of the spike trace the transition encoding reads.
-    trace_decay: float = 0.8
+    #: The hand path is smoothed by a centred moving average over this many frames (1 = not smoothed).
+    smooth_frames: int = 3
+    #: The FSNN is fed this many points evenly spaced by arc length per gesture, one per step,
+    #: so the hand's speed profile does not change the spikes (0 = the frames as they came).
+    resample_points: int = 96
+    #: The encoding averages views_per_axis^2 copies of the gesture shifted against the grid by
+    #: up to +-view_span_cells of a cell (1 = the gesture alone).
+    views_per_axis: int = 4
+    view_span_cells: float = 0.25
+    #: Decay per step of the spike trace the transition encoding reads.
+    trace_decay: float = 0.86
     #: Weight of the transition-direction part of the encoding against the spike counts.
     flow_weight: float = 0.5
 
@@ -88,13 +97,21 @@ class FsnnConfig:
         f.number(s, "xi_wgt", self.xi_wgt, lo=0.0, lo_open=True)
         f.number(s, "flow_weight", self.flow_weight, lo=0.0)
         f.number(s, "normalise_extent", self.normalise_extent, lo=0.0, lo_open=True, hi=0.5)
+        f.number(s, "smooth_frames", self.smooth_frames, lo=1, hi=100, integer=True)
+        f.number(s, "resample_points", self.resample_points, lo=0, hi=10000, integer=True)
+        if 0 < self.resample_points < 8:
+            f.fail(s, "resample_points", self.resample_points, "must be 0 (off) or >= 8")
+        f.number(s, "views_per_axis", self.views_per_axis, lo=1, hi=16, integer=True)
+        f.number(s, "view_span_cells", self.view_span_cells, lo=0.0, hi=0.5)
 
 
 @dataclass
 class SomConfig:
     """The self-organising map that clusters gestures, and the knowledge base file."""
 
-    nodes: int = 10
+    #: Map nodes, one per gesture class (the paper: 10). A class met when every node is taken
+    #: overwrites the least used node, so this must exceed the gestures the robot will meet.
+    nodes: int = 32
     #: Training passes over the gestures when (re)training in a batch.
     epochs: int = 60
     #: Learning rate at the start of training; it decays linearly to ``learning_rate_end``.
@@ -103,13 +120,16 @@ class SomConfig:
     #: Neighbourhood radius (in node index steps on the 1-D ring) at the start; shrinks to ``radius_end``.
     radius: float = 3.0
     radius_end: float = 0.3
-    #: Learning rate of one online update after a trial.
+    #: Learning rate of one online update after a trial, at least: a node's n-th gesture moves it
+    #: by 1/n while that is larger, so a node is the mean of its first repetitions.
     online_rate: float = 0.2
-    #: Quantisation error above which a gesture is new (encodings are unit vectors).
-    novelty_threshold: float = 0.45
+    #: Quantisation error above which a gesture is new (encodings are unit vectors). Measured on
+    #: the development set: repetitions at most ~0.3 from their node, other gestures >= ~0.4.
+    novelty_threshold: float = 0.35
     #: Interaction answers a gesture with its nearest node's motion when the quantisation error
-    #: is at most this. Measured in the sim: repetitions of one gesture 0.05-0.5 from their node,
-    #: other shapes ~1.1 (clockwise vs counter-clockwise circles ~0.6, told apart by nearest node).
+    #: is at most this. Development set: known gestures <= 0.27 from their node, never-learned
+    #: ones >= 0.42; but in the live sim loop (two repetitions of unequal size per gesture, the
+    #: hand's raise, gestures cut by a restart) repetitions reach ~0.7 from their node.
     answer_threshold: float = 0.8
     #: Knowledge base file inside the motion data directory.
     knowledge_file: str = "knowledge.db"
@@ -135,8 +155,17 @@ class Ssga2Config:
 
     population: int = 200
     evaluations: int = 5000
-    #: m, the number of intermediate configurations of a trajectory (Fig. 6).
+    #: m, the number of intermediate configurations of a trajectory (Fig. 6); with
+    #: ``follow_gesture`` the fewest, and 1/(m-1) of a gesture's length and duration the longest gap.
     intermediate_points: int = 10
+    #: Choose m from the gesture (its turning points, length and duration) and time each
+    #: configuration as the demonstration passed it; false: m evenly by arc length, untimed.
+    follow_gesture: bool = True
+    #: The most configurations a gesture may get.
+    max_points: int = 40
+    #: Turning points are kept where the path leaves a straight chord by more than this
+    #: fraction of its extent (Douglas-Peucker).
+    shape_tolerance: float = 0.03
     #: eta^T of eq. (7), weight of the joint-motion term f_d (rad^-2 m).
     eta: float = 0.05
     #: beta^I of eq. (6): std of the Gaussian noise of the initial population (rad, every joint).
@@ -144,10 +173,19 @@ class Ssga2Config:
     #: Mutation step (rad) for the best and the worst fitness in the population (adaptive mutation).
     mutation_min_rad: float = 0.005
     mutation_max_rad: float = 0.3
-    #: Share of the evaluation budget spent by the population before hill-climbing takes over.
+    #: Share of the evaluation budget spent by the GA (initial population + steady-state loop)
+    #: before the local search takes over; the initial population is at most half of it.
     ga_share: float = 0.2
     #: Offspring evaluated per numpy batch.
-    batch: int = 20
+    batch: int = 50
+    #: Individuals (the best distinct ones) the local search starts from, all in one batch; the
+    #: next ones while the hand is off a target and the budget lasts.
+    local_starts: int = 4
+    #: At most this many damped Gauss-Newton iterations (each one step from every start).
+    local_iterations: int = 20
+    #: Rounds of local search, each from the next ``local_starts`` distinct individuals (the best
+    #: result wins), before the search may stop with every configuration on its target.
+    local_rounds: int = 1
     #: Target plane: x (m, forward of the base origin) of the vertical plane the hand path maps into.
     target_plane_x_m: float = 0.22
     #: Height (m) of the centre of the mapped path, and its lateral offset from the shoulder (m, outward).
@@ -161,6 +199,9 @@ class Ssga2Config:
         f.number(s, "population", self.population, lo=4, hi=100000, integer=True)
         f.number(s, "evaluations", self.evaluations, lo=1, hi=10_000_000, integer=True)
         f.number(s, "intermediate_points", self.intermediate_points, lo=2, hi=1000, integer=True)
+        f.bool_(s, "follow_gesture", self.follow_gesture)
+        f.number(s, "max_points", self.max_points, lo=self.intermediate_points, hi=1000, integer=True)
+        f.number(s, "shape_tolerance", self.shape_tolerance, lo=0.0, lo_open=True, hi=1.0)
         f.number(s, "eta", self.eta, lo=0.0)
         f.number(s, "init_noise_rad", self.init_noise_rad, lo=0.0, hi=3.2)
         f.number(s, "mutation_min_rad", self.mutation_min_rad, lo=0.0, lo_open=True, hi=3.2)
@@ -169,6 +210,9 @@ class Ssga2Config:
             f.fail(s, "mutation_max_rad", self.mutation_max_rad, f"must be >= mutation_min_rad ({self.mutation_min_rad})")
         f.number(s, "ga_share", self.ga_share, lo=0.0, hi=1.0)
         f.number(s, "batch", self.batch, lo=1, hi=100000, integer=True)
+        f.number(s, "local_starts", self.local_starts, lo=1, hi=1000, integer=True)
+        f.number(s, "local_iterations", self.local_iterations, lo=0, hi=100000, integer=True)
+        f.number(s, "local_rounds", self.local_rounds, lo=1, hi=1000, integer=True)
         f.number(s, "target_plane_x_m", self.target_plane_x_m, lo=0.0, lo_open=True, hi=0.38)
         f.number(s, "target_center_z_m", self.target_center_z_m, lo=0.0, hi=2.0)
         f.number(s, "target_center_out_m", self.target_center_out_m, lo=-0.3, hi=0.38)

@@ -86,6 +86,27 @@ class Fsnn:
             potential[t] = self.h
         return FsnnRun(spikes=spikes, potential=potential)
 
+    def run_views(self, paths_px: np.ndarray) -> np.ndarray:
+        """Feed V versions of a gesture (V, T, 2) side by side from reset states, weights frozen; spikes (V, T, N).
+
+        The same eq. (1)-(3) as ``step`` in a batch; the Hebbian weights (eq. 4) are read, not learned.
+        """
+        paths_px = np.asarray(paths_px, dtype=float)
+        if paths_px.ndim != 3 or paths_px.shape[2] != 2 or not np.all(np.isfinite(paths_px)):
+            raise FsnnError(f"hand paths must be a finite array (V, T, 2) in pixels, got shape {paths_px.shape}")
+        cfg = self.config
+        views, frames = paths_px.shape[:2]
+        h, h_ref, p = (np.zeros((views, self.n)) for _ in range(3))
+        spikes = np.zeros((views, frames, self.n))
+        for t in range(frames):
+            d2 = np.sum((paths_px[:, t, None, :] - self.centres_px[None]) ** 2, axis=-1)
+            h_ext = np.exp(-d2 / cfg.sigma_px ** 2)  # eq. (3)
+            h_ref = cfg.gamma_ref * h_ref - cfg.refractory_r * p
+            h = np.tanh(cfg.gamma_syn * h + p @ self.weights + h_ext + h_ref)  # eq. (1)
+            p = (h >= cfg.threshold).astype(float)  # eq. (2)
+            spikes[:, t] = p
+        return spikes
+
     def set_weights(self, weights: np.ndarray) -> None:
         """Load Hebbian weights (N, N), e.g. from the knowledge base."""
         weights = np.asarray(weights, dtype=float)

@@ -16,12 +16,18 @@ from common.config import Config
 from motion_cpu.planning import ssga2
 from motion_cpu.learning.encoding import encode_gesture, encoding_length
 from motion_cpu.learning.fsnn import Fsnn
+from common.errors import KnowledgeBaseError
 from motion_cpu.learning.knowledge_base import KnowledgeBase, NodeMotion
 from motion_cpu.behaviour.segmentation import Gesture
 from motion_cpu.learning.som import Match, Som
-from motion_cpu.planning.targets import image_path_to_targets
+from motion_cpu.planning.targets import gesture_targets, image_path_to_targets
 
 log = logging.getLogger(__name__)
+
+#: What the stored maps mean: bump when the encoding or the SOM changes, so an old knowledge base is
+#: refused with a clear message instead of being matched against gestures it cannot compare with.
+#: 2: arc-length resampled, view-averaged encoding and a 32-node SOM (docs/learning.md).
+ENCODING_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -45,10 +51,26 @@ class ImitationLearner:
         self.som = Som(encoding_length(cfg.fsnn.grid), cfg.som)
         weights, hits, fsnn_w = kb.array("som_weights"), kb.array("som_hits"), kb.array("fsnn_weights")
         if weights is not None and hits is not None:
+            self._check_compatible(weights)
             self.som.set_state(weights, hits)
         if fsnn_w is not None:
             self.fsnn.set_weights(fsnn_w)
         self.trials = len(kb.trials())
+
+    def _check_compatible(self, weights: np.ndarray) -> None:
+        """Refuse a knowledge base learned with another encoding or SOM size, saying what to do."""
+        stored = self.kb.array("encoding_version")
+        version = None if stored is None else int(np.asarray(stored).ravel()[0])
+        problem = None
+        if version != ENCODING_VERSION:
+            problem = (f"its maps were learned with encoding version {version or 1}, this controller uses "
+                       f"{ENCODING_VERSION}")
+        elif weights.shape != self.som.weights.shape:
+            problem = f"its SOM has {weights.shape[0]} nodes, the config asks for {self.som.weights.shape[0]} (som.nodes)"
+        if problem:
+            raise KnowledgeBaseError(
+                f"the knowledge base in {self.kb.path} cannot be used: {problem}. Keep it aside "
+                f"(`hubot kb export FILE`), then start afresh with `hubot kb reset`, or point motion.data_dir elsewhere")
 
     def answer(self, gesture: Gesture) -> tuple[Match, NodeMotion | None]:
         """Interaction: the SOM's match for a gesture (nothing is learned) and, if it is known, its best motion."""
@@ -61,12 +83,24 @@ class ImitationLearner:
         x = encode_gesture(gesture.path_uv, self.fsnn, self.image_size, learn=True)
         match = self.som.learn(x)
         best = self.kb.node(match.node)
-        initial = best.trajectory_rad if best is not None and best.arm == arm and not match.is_new else None
-        targets = image_path_to_targets(gesture.path_uv, arm, image_size=self.image_size, config=self.cfg.ssga2)
+        times_s = None
+        if self.cfg.ssga2.follow_gesture:
+            targets, times_s = gesture_targets(gesture.path_uv, gesture.timestamps_s, arm, image_size=self.image_size,
+                                               config=self.cfg.ssga2)
+        else:
+            targets = image_path_to_targets(gesture.path_uv, arm, image_size=self.image_size, config=self.cfg.ssga2)
+        initial = None  # eq. 6: a known node's best trajectory, read at this gesture's times
+        if best is not None and best.arm == arm and not match.is_new:
+            initial = ssga2.resample_trajectory(best.trajectory_rad, best.times_s,
+                                                times_s if times_s is not None else np.linspace(0, 1, len(targets)))
         plan = ssga2.plan(targets, arm, initial=initial, seed=self.trials, evaluations=self.cfg.ssga2.evaluations,
-                          population=self.cfg.ssga2.population, start=start_rad, config=self.cfg.ssga2)
+                          population=self.cfg.ssga2.population, start=start_rad, config=self.cfg.ssga2,
+                          times_s=times_s)
+        if self.kb.array("encoding_version") is None:
+            with self.kb.transaction():
+                self.kb.put_array("encoding_version", np.array([ENCODING_VERSION]))
         trial_id = self.kb.record_trial(node=match.node, is_new=match.is_new, arm=arm, trajectory_rad=plan.trajectory_rad,
-                                        fitness=plan.fitness, fitness_history=plan.history,
+                                        times_s=plan.times_s, fitness=plan.fitness, fitness_history=plan.history,
                                         som_weights=self.som.weights, som_hits=self.som.hits,
                                         fsnn_weights=self.fsnn.weights)
         self.trials += 1

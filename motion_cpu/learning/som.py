@@ -76,8 +76,11 @@ class Som:
             self.weights[node] = x
             self.hits[node] = 1
             return Match(node=node, quantisation_error=m.quantisation_error, is_new=True)
+        # The winner's rate is 1 / (its gestures + 1), never below online_rate: the node is the
+        # mean of its first repetitions, not the first one, then follows slow drift.
+        rate = max(self.config.online_rate, 1.0 / (self.hits[m.node] + 1))
         h = self._neighbourhood(m.node, self.config.radius_end) * self.used()
-        self.weights += self.config.online_rate * h[:, None] * (x - self.weights)
+        self.weights += rate * h[:, None] * (x - self.weights)
         self.hits[m.node] += 1
         return m
 

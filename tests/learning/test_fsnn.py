@@ -84,3 +84,17 @@ def test_run_rejects_bad_paths_and_resets_state():
     r1 = net.run(path, learn=False)
     r2 = net.run(path, learn=False)
     assert np.array_equal(r1.spikes, r2.spikes) and r1.spikes.sum() > 0
+
+
+def test_run_views_is_run_with_frozen_weights_side_by_side():
+    rng = np.random.default_rng(0)
+    net = Fsnn()
+    net.run(60 + 30 * rng.random((40, 2)), learn=True)  # some learned weights
+    paths = np.stack([60 + 30 * rng.random((30, 2)) for _ in range(3)])
+    weights = net.weights.copy()
+    batch = net.run_views(paths)
+    assert np.array_equal(net.weights, weights)  # nothing learned
+    for v in range(3):
+        assert np.array_equal(batch[v], net.run(paths[v], learn=False).spikes)
+    with pytest.raises(FsnnError):
+        net.run_views(paths[0])

@@ -64,7 +64,7 @@ def test_full_map_reuses_least_used_node():
 
 
 def test_bad_input_and_state():
-    som = Som(3)
+    som = Som(3, SomConfig(nodes=10))
     with pytest.raises(SomError):
         som.match(np.zeros(4))
     with pytest.raises(SomError):
@@ -73,3 +73,16 @@ def test_bad_input_and_state():
         som.set_state(np.zeros((3, 3)), np.zeros(10))
     som.set_state(np.ones((10, 3)), np.arange(10))
     assert som.used().sum() == 9
+
+
+def test_a_node_is_the_mean_of_its_first_repetitions():
+    """The first repetition of a gesture does not fix its node: the next ones average in (rate 1/(n+1))."""
+    rng = np.random.default_rng(5)
+    centre = np.array([1.0, 0.0, 0.0, 0.0])
+    reps = centre + 0.1 * rng.standard_normal((4, 4))
+    som = Som(4, SomConfig(nodes=3, novelty_threshold=0.5, answer_threshold=0.5, online_rate=0.2))
+    nodes = {som.learn(x).node for x in reps}
+    assert len(nodes) == 1
+    node = nodes.pop()
+    assert np.allclose(som.weights[node], reps.mean(axis=0))  # 4 <= 1 / online_rate repetitions: the plain mean
+    assert np.linalg.norm(som.weights[node] - centre) < np.linalg.norm(reps[0] - centre)

@@ -1,0 +1,40 @@
+"""The held-out recognition set: digits and letters the project is never tuned on.
+
+None of these shapes is in the sim's gesture library or in the development set
+(``evaluation.synthetic_gestures.DEV_SHAPES``). Each is the path a hand takes writing the
+character in the air, as the person sees it (x right, y up): strokes joined by the hand's
+moves between them. Repetitions vary as ``HandVariation`` says (speed profile +-50 % within
+a gesture, size, place, start point on closed shapes, pixel noise and shape jitter) and come
+in shuffled order, as the robot meets them.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from evaluation.synthetic_gestures import HandVariation, Shape, arc, shape_dataset, strokes
+
+HELDOUT_SHAPES: dict[str, Shape] = {
+    # Closed: the person may start anywhere along them.
+    "0": (arc(0, 0, 0.6, 1.0, 90, 450, 40), True),                       # counter-clockwise from the top
+    "8": (np.stack([0.55 * np.sin(2 * np.linspace(0, 2 * np.pi, 80, endpoint=False)),
+                    np.cos(np.linspace(0, 2 * np.pi, 80, endpoint=False))], axis=-1), True),
+    # Open: they start where one starts writing them.
+    "1": (strokes([(-0.4, 0.6), (0.0, 1.0), (0.0, -1.0)]), False),
+    "2": (strokes(arc(0, 0.45, 0.6, 0.55, 160, -30, 20), [(-0.6, -1.0), (0.6, -1.0)]), False),
+    "3": (strokes(arc(0, 0.5, 0.6, 0.5, 150, -90, 20), arc(0, -0.5, 0.6, 0.5, 90, -150, 20)), False),
+    "4": (strokes([(0.3, 1.0), (-0.7, -0.3), (0.7, -0.3), (0.3, 0.5), (0.3, -1.0)]), False),
+    "5": (strokes([(0.6, 1.0), (-0.5, 1.0), (-0.55, 0.1)], arc(0, -0.4, 0.6, 0.55, 120, -150, 20)), False),
+    "6": (strokes(arc(0, 0.1, 0.6, 0.9, 60, 180, 12), arc(0, -0.45, 0.6, 0.55, 180, 540, 28)), False),
+    "7": (strokes([(-0.6, 1.0), (0.6, 1.0), (-0.2, -1.0)]), False),
+    "9": (strokes(arc(0, 0.45, 0.55, 0.55, 0, 360, 28), [(0.55, -1.0)]), False),
+    "A": (strokes([(-0.7, -1.0), (0.0, 1.0), (0.7, -1.0), (-0.35, 0.0), (0.35, 0.0)]), False),
+    "M": (strokes([(-0.7, -1.0), (-0.7, 1.0), (0.0, 0.0), (0.7, 1.0), (0.7, -1.0)]), False),
+    "X": (strokes([(-0.7, 1.0), (0.7, -1.0), (0.7, 1.0), (-0.7, -1.0)]), False),
+    "e": (strokes([(-0.6, 0.0), (0.6, 0.0)], arc(0, 0, 0.6, 0.8, 0, 320, 28)), False),
+}
+
+
+def heldout_dataset(repetitions: int = 15, seed: int = 0, variation: HandVariation = HandVariation()
+                    ) -> tuple[list[np.ndarray], list[str]]:
+    """``repetitions`` varied paths (frames, 2) in pixels per held-out shape, shuffled, and their labels."""
+    return shape_dataset(HELDOUT_SHAPES, repetitions, seed, variation)
