@@ -19,6 +19,10 @@ def iou(a: list[float] | None, b: list[float] | None) -> float:
     return inter / union if union > 0 else 0.0
 
 
+#: Below this fraction of its disc showing, a frame has no glove at all (between it and "visible": partly hidden).
+ABSENT_FRACTION = 0.15
+
+
 @dataclass
 class GloveScore:
     """Per-frame outcomes of a glove tracker against truth, and the summary figures."""
@@ -28,9 +32,23 @@ class GloveScore:
     found_when_visible: int = 0
     hidden: int = 0
     silent_when_hidden: int = 0
+    absent: int = 0              # hidden frames where (almost) none of the glove shows
+    false_when_absent: int = 0   # ... and the tracker reported a glove
+    absent_other_in_view: int = 0   # absent frames with a second blue object in view
+    false_other_in_view: int = 0
 
-    def add(self, found: bool, u: float | None, v: float | None, glove: dict[str, Any] | None) -> float | None:
-        """Score one frame; returns the pixel error when the glove was visible and found."""
+    def add(self, found: bool, u: float | None, v: float | None, glove: dict[str, Any] | None,
+            other: dict[str, Any] | None = None) -> float | None:
+        """Score one frame; returns the pixel error when the glove was visible and found.
+
+        ``other`` is the truth of a second blue object (``in_view``), if the scene has one.
+        """
+        if glove is None or glove.get("fraction", 0.0) < ABSENT_FRACTION:
+            self.absent += 1
+            self.false_when_absent += int(found)
+            if other is not None and other.get("in_view"):
+                self.absent_other_in_view += 1
+                self.false_other_in_view += int(found)
         if glove is not None and glove.get("visible"):
             self.visible += 1
             if found:
@@ -49,5 +67,48 @@ class GloveScore:
             "median_px": float(np.median(e)), "p95_px": float(np.percentile(e, 95)),
             "found_rate": self.found_when_visible / self.visible if self.visible else float("nan"),
             "silent_rate": self.silent_when_hidden / self.hidden if self.hidden else float("nan"),
-            "visible_frames": self.visible, "hidden_frames": self.hidden,
+            "false_rate": self.false_when_absent / self.absent if self.absent else float("nan"),
+            "false_rate_other_in_view": (self.false_other_in_view / self.absent_other_in_view
+                                         if self.absent_other_in_view else float("nan")),
+            "visible_frames": self.visible, "hidden_frames": self.hidden, "absent_frames": self.absent,
+            "absent_other_in_view_frames": self.absent_other_in_view,
         }
+
+
+def disc_mask(u: float, v: float, r: float, shape: tuple[int, int] = (120, 160)) -> np.ndarray:
+    """A 0/1 mask with a filled disc centred at (u, v) (pixel j spans [j, j+1)), drawn at 1/8 px."""
+    import cv2
+
+    mask = np.zeros(shape, np.uint8)
+    cv2.circle(mask, (int(round((u - 0.5) * 8)), int(round((v - 0.5) * 8))), int(r * 8), 1, -1, shift=3)
+    return mask
+
+
+def track_disc(ga: Any, seed: int, speckle: float = 0.0, random_sampling: bool = False,
+               radius_px: float = 7.0, frames: int = 150) -> dict[str, float]:
+    """SSGA-1 on a disc moving 2.6 px per frame along a circle, optionally with blue speckle in the mask.
+
+    ``random_sampling`` drops the population every frame (pair it with ``immigrants = 1``): the same
+    number of templates drawn afresh. Returns the median error of the best template's centre and
+    size (against the square of the disc's area) and the p95 of the refined output, after 20 frames.
+    """
+    from sensing_cpu.glove_hsv import GloveMask
+
+    rng = np.random.default_rng(100 + seed)
+    template_px, size_px, out_px = [], [], []
+    for k in range(frames):
+        a = 2 * np.pi * k / 60
+        gu, gv = 80 + 25 * np.cos(a), 60 + 25 * np.sin(a)
+        mask = disc_mask(gu, gv, radius_px)
+        if speckle:
+            mask |= (rng.random(mask.shape) < speckle).astype(np.uint8)
+        if random_sampling:
+            ga.reset()
+        match = ga.search(mask, GloveMask.integral(mask), (0, 0, mask.shape[1], mask.shape[0]))
+        best = ga.pop[int(np.argmax(ga.fit))]
+        if k >= 20:
+            template_px.append(np.hypot(best[0] - gu, best[1] - gv))
+            size_px.append(abs(best[2] - radius_px * np.sqrt(np.pi) / 2))
+            out_px.append(np.hypot(match.u - gu, match.v - gv))
+    return {"template_px": float(np.median(template_px)), "size_px": float(np.median(size_px)),
+            "out_p95_px": float(np.percentile(out_px, 95))}

@@ -40,7 +40,7 @@ class SensingPipeline:
         t0 = time.perf_counter()
         person = self.human.update(image)
         t1 = time.perf_counter()
-        tracked = self._tracker_for(w, h).track(image, person, self.human.foreground)
+        tracked = self._tracker_for(w, h).track(image, person, self.human.foreground, self.human.person_mask)
         t2 = time.perf_counter()
         human = HumanObservation(frame=frame.frame, stamp=frame.stamp, detected=person is not None,
                                  bbox=person.bbox if person else None,

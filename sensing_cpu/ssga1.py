@@ -83,8 +83,12 @@ class Ssga1:
         out[:, 2] = self.rng.uniform(self.r_min, self.r_max, n)
         return out
 
-    def search(self, mask: np.ndarray, ii: np.ndarray, region: tuple[int, int, int, int]) -> Match | None:
-        """Run one frame's budget of evaluations inside ``region`` = (x0, y0, x1, y1) pixels."""
+    def search(self, mask: np.ndarray, ii: np.ndarray, region: tuple[int, int, int, int],
+               refine_scale: float = 1.3) -> Match | None:
+        """Run one frame's budget of evaluations inside ``region`` = (x0, y0, x1, y1) pixels.
+
+        The best template's centre is refined to the mask centroid in a window ``refine_scale`` x r (+1 px).
+        """
         x0, y0, x1, y1 = region
         seeds = np.flatnonzero(mask[y0:y1, x0:x1])
         if len(seeds) == 0:
@@ -122,13 +126,14 @@ class Ssga1:
         self.pop, self.fit = pop, fit
         best = int(np.argmax(fit))
         u, v, r = pop[best]
-        return self._refine(mask, float(u), float(v), float(r), float(fit[best]), evals)
+        return self._refine(mask, float(u), float(v), float(r), float(fit[best]), evals, refine_scale)
 
     @staticmethod
-    def _refine(mask: np.ndarray, u: float, v: float, r: float, score: float, evals: int) -> Match:
+    def _refine(mask: np.ndarray, u: float, v: float, r: float, score: float, evals: int,
+                scale: float = 1.3) -> Match:
         """Sub-pixel centre: the centroid of the glove pixels in a window a little larger than the template."""
         h, w = mask.shape
-        half = 1.3 * r + 1.0
+        half = scale * r + 1.0
         x0, x1 = max(int(u - half), 0), min(int(np.ceil(u + half)), w)
         y0, y1 = max(int(v - half), 0), min(int(np.ceil(v + half)), h)
         m = cv2.moments(mask[y0:y1, x0:x1], binaryImage=True)

@@ -1,4 +1,8 @@
-"""A pure frame generator for tests and benchmarks: the World in its own DIRECT client, no Zenoh, no clock."""
+"""A pure frame generator for tests and benchmarks: the World in its own DIRECT client, no Zenoh, no clock.
+
+Beyond the World's own scene it can add what makes tracking hard: a second blue object moving
+through the view, a bar passing in front of the glove, motion blur, and a head that pans.
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -8,30 +12,90 @@ import numpy as np
 import pybullet as p
 
 from common.config.sim import SimConfig
+from sim import room
 from sim.robot import SimRobot
 from sim.world import World
+
+HeadPath = Callable[[float], tuple[float, float]]
+
+
+class _Props:
+    """The optional moving props of a sequence, placed for each (sub-)frame time."""
+
+    def __init__(self, client: int, blue_object: bool, passer: bool) -> None:
+        self.client = client
+        self.blue = room.body(client, p.GEOM_SPHERE, (room.BLUE_OBJECT_RADIUS_M,), (0, 0, -5),
+                              room.BLUE_OBJECT_RGBA) if blue_object else None
+        self.passer = room.body(client, p.GEOM_BOX, room.PASSER_HALF_M, (0, 0, -5),
+                                room.PASSER_RGBA) if passer else None
+
+    def place(self, t_s: float) -> None:
+        for body, where in ((self.blue, room.blue_object_position), (self.passer, room.passer_position)):
+            if body is not None:
+                p.resetBasePositionAndOrientation(body, list(where(t_s)), [0, 0, 0, 1], physicsClientId=self.client)
+
+    def blue_truth(self, world: World, t_s: float) -> dict[str, Any] | None:
+        """Where the blue object shows in the image (u, v, radius_px, in_view), for scoring false gloves."""
+        if self.blue is None:
+            return None
+        uv, depth = world.camera.project(np.array([room.blue_object_position(t_s)]))
+        u, v, d = float(uv[0, 0]), float(uv[0, 1]), float(depth[0])
+        r = world.camera.focal_px * room.BLUE_OBJECT_RADIUS_M / max(d, 1e-3)
+        inside = d > 0 and -r <= u < world.camera.width + r and -r <= v < world.camera.height + r
+        return {"u": round(u, 3), "v": round(v, 3), "radius_px": round(r, 2), "in_view": bool(inside)}
+
+
+def _set_head(world: World, head: HeadPath | None, t_s: float) -> None:
+    if head is None:
+        return
+    pan, tilt = head(t_s)
+    idx = world.robot.link_index  # joint i moves link i
+    p.resetJointState(world.robot.body, idx["head_pan_link"], float(pan), physicsClientId=world.client)
+    p.resetJointState(world.robot.body, idx["head_tilt_link"], float(tilt), physicsClientId=world.client)
 
 
 def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
                     occlude: Callable[[int], bool] | None = None,
                     brightness: Callable[[int], float] | None = None,
+                    blue_object: bool = False, passer: bool = False, blur_subframes: int = 1,
+                    head: HeadPath | None = None,
                     **overrides: Any) -> Iterator[tuple[int, np.ndarray, dict[str, Any]]]:
     """Yield (frame, image, truth) at the camera rate; ``occlude(i)``/``brightness(i)`` vary the scene per frame.
 
+    ``blue_object``: a glove-sized blue ball moving through the view (truth["blue_object"]);
+    ``passer``: a grey bar crossing in front of the glove; ``blur_subframes`` > 1: each image is
+    the mean of that many renders spread over one frame period, centred on the frame time (the
+    truth is at the frame time); ``head(t_s) -> (pan, tilt)`` rad moves the head camera.
     ``overrides`` replace SimConfig fields (e.g. ``distractor=True``, ``camera_width=320``).
     """
     if overrides:
         cfg = dataclasses.replace(cfg, **overrides)
+    if blur_subframes < 1:
+        raise ValueError(f"blur_subframes must be >= 1, got {blur_subframes}")
     client = p.connect(p.DIRECT)
     try:
         world = World(client, SimRobot(client), cfg)
+        props = _Props(client, blue_object, passer)
+        period_s = 1.0 / cfg.camera_rate_hz
+        offsets = (np.arange(blur_subframes) - (blur_subframes - 1) / 2) * period_s / blur_subframes
+        centre = int(np.argmin(np.abs(offsets)))
         for i in range(n_frames):
-            world.step(start_s + i / cfg.camera_rate_hz)
+            t_s = start_s + i * period_s
             if occlude is not None:
                 world.set_occluder(occlude(i))
             if brightness is not None:
                 world.brightness = brightness(i)
-            image, truth = world.render()
-            yield i, image, dict(truth, frame=i)
+            acc, truth = None, None
+            for k, dt in enumerate(offsets):
+                world.step(t_s + dt)
+                props.place(t_s + dt)
+                _set_head(world, head, t_s + dt)
+                image, sub_truth = world.render()
+                if k == centre:
+                    truth = dict(sub_truth, frame=i, blue_object=props.blue_truth(world, t_s), head=head(t_s) if head else None)
+                acc = image.astype(np.float32) if acc is None else acc + image
+            if blur_subframes > 1:
+                image = np.rint(acc / blur_subframes).astype(np.uint8)
+            yield i, image, truth
     finally:
         p.disconnect(client)

@@ -60,3 +60,32 @@ def z_to(direction: np.ndarray) -> tuple[float, float, float, float]:
     angle = np.arctan2(s, d[2])
     axis = axis / s * np.sin(angle / 2)
     return (float(axis[0]), float(axis[1]), float(axis[2]), float(np.cos(angle / 2)))
+
+
+#: A second blue object of the glove's size and colour (sim/person.py GLOVE, GLOVE_RADIUS_M).
+BLUE_OBJECT_RGBA = (0.10, 0.20, 0.90, 1)
+BLUE_OBJECT_RADIUS_M = 0.05
+#: A grey bar that passes between the camera and the glove plane.
+PASSER_RGBA = (0.45, 0.45, 0.45, 1)
+PASSER_HALF_M = (0.01, 0.02, 0.5)
+
+
+def triangle(t_s: float, period_s: float) -> float:
+    """A triangle wave in [-1, 1] with the given period (0 at t = 0, rising)."""
+    x = (t_s / period_s) % 1.0
+    return 4 * x - 1 if x < 0.5 else 3 - 4 * x
+
+
+def blue_object_position(t_s: float) -> tuple[float, float, float]:
+    """A ball sweeping across the view just behind the glove plane, up and down over the person's chest.
+
+    It leaves the image on both sides, crosses the person and passes close to the glove at times.
+    """
+    y = 0.75 * triangle(t_s + 1.2, 7.0)
+    z = 0.95 + 0.28 * np.sin(2 * np.pi * t_s / 3.1)
+    return (1.05, y, float(z))
+
+
+def passer_position(t_s: float) -> tuple[float, float, float]:
+    """A bar sweeping sideways 0.65 m from the camera, crossing the glove's line of sight every ~1.7 s."""
+    return (0.65, 0.05 + 0.32 * triangle(t_s, 3.4), 0.95)

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 from common.config import _fields as f
 
-CAMERA_KINDS = ("sim", "file", "device")
+CAMERA_KINDS = ("sim", "file", "device", "mcap")
 
 
 @dataclass
@@ -41,6 +41,14 @@ class SensingConfig:
     min_person_fraction: float = 0.01
     #: More than this fraction changed at once: the camera moved; relearn the background.
     relearn_fraction: float = 0.6
+    #: Follow head pan/tilt by the image shift over a wider memory; false: relearn when the whole view changes.
+    follow_view: bool = True
+    #: Horizontal field of view of the camera (deg): the memory is kept on a cylinder of this focal length.
+    camera_hfov_deg: float = 60.0
+    #: The memory extends this many image widths/heights beyond the view on each side (head pan/tilt).
+    pan_memory_margin: float = 1.0
+    #: Fewest room corners that must agree on the image shift; fewer: the view is taken as still.
+    view_min_points: int = 4
     # --- hand search ---
     #: Search for the glove only when a person is detected (false: in the whole image).
     hand_requires_person: bool = True
@@ -55,13 +63,22 @@ class SensingConfig:
     found_score: float = 0.45
     #: Fewest glove pixels in the best window, for a 160x120 image (scaled with the area); a whole glove at 1 m is ~200.
     found_min_pixels: int = 20
+    # --- which blue blob is the glove (sensing_cpu/blue_tracks.py) ---
+    #: Track every moving blue blob and take as the glove only one born on the person's region (false: any blob).
+    glove_identity: bool = True
+    #: Association radius between frames, for a 160x120 image (scaled with the width), on top of the blob's speed.
+    track_gate_px: float = 6.0
+    #: A blob unseen for this many frames is forgotten (a blob reappearing sooner inherits its label).
+    track_keep_frames: int = 15
+    #: Smallest blob tracked, for a 160x120 image (scaled with the area).
+    track_min_pixels: int = 4
 
     def __post_init__(self) -> None:
         s = "sensing"
         f.text(s, "camera", self.camera)
         kind = self.camera.partition(":")[0]
         if kind not in CAMERA_KINDS or (kind != "sim" and ":" not in self.camera):
-            f.fail(s, "camera", self.camera, "must be 'sim', 'file:PATH' or 'device:N'")
+            f.fail(s, "camera", self.camera, "must be 'sim', 'file:PATH', 'mcap:PATH' or 'device:N'")
         if kind == "device" and not self.camera.partition(":")[2].isdigit():
             f.fail(s, "camera", self.camera, "device:N needs a camera number, e.g. device:0")
         if kind == "file" and not self.camera.partition(":")[2]:
@@ -82,6 +99,10 @@ class SensingConfig:
         f.number(s, "difference_threshold", self.difference_threshold, lo=1, hi=255, integer=True)
         f.number(s, "min_person_fraction", self.min_person_fraction, lo=0.0, hi=1.0, lo_open=True)
         f.number(s, "relearn_fraction", self.relearn_fraction, lo=0.0, hi=1.0, lo_open=True)
+        f.bool_(s, "follow_view", self.follow_view)
+        f.number(s, "camera_hfov_deg", self.camera_hfov_deg, lo=10.0, hi=170.0)
+        f.number(s, "pan_memory_margin", self.pan_memory_margin, lo=0.0, hi=4.0)
+        f.number(s, "view_min_points", self.view_min_points, lo=1, hi=1000, integer=True)
         f.bool_(s, "hand_requires_person", self.hand_requires_person)
         f.bool_(s, "glove_needs_motion", self.glove_needs_motion)
         f.number(s, "person_margin", self.person_margin, lo=0.0, hi=2.0)
@@ -89,6 +110,10 @@ class SensingConfig:
         f.number(s, "glove_radius_max", self.glove_radius_max, lo=self.glove_radius_min, hi=0.5)
         f.number(s, "found_score", self.found_score, lo=0.0, hi=1.0)
         f.number(s, "found_min_pixels", self.found_min_pixels, lo=1, hi=100000, integer=True)
+        f.bool_(s, "glove_identity", self.glove_identity)
+        f.number(s, "track_gate_px", self.track_gate_px, lo=0.0, hi=1000.0, lo_open=True)
+        f.number(s, "track_keep_frames", self.track_keep_frames, lo=0, hi=10000, integer=True)
+        f.number(s, "track_min_pixels", self.track_min_pixels, lo=1, hi=100000, integer=True)
 
 
 @dataclass

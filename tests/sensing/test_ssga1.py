@@ -60,4 +60,8 @@ def test_blue_outside_the_person_region_is_ignored():
     cv2.circle(img, (145, 60), 8, (25, 50, 230), -1)  # RGB blue, far right
     tracker = HandTracker(SensingConfig(glove_needs_motion=False), Ssga1Config(), 160, 120)
     assert not tracker.track(img, Person([20, 0, 60, 120], [50, 60], 5000)).found
-    assert tracker.track(img, Person([110, 0, 45, 120], [130, 60], 5000)).found
+    # A blob first seen apart from the person stays "another object" for as long as it is tracked ...
+    assert not tracker.track(img, Person([110, 0, 45, 120], [130, 60], 5000)).found
+    # ... while one first seen on the person is the glove.
+    fresh = HandTracker(SensingConfig(glove_needs_motion=False), Ssga1Config(), 160, 120)
+    assert fresh.track(img, Person([110, 0, 45, 120], [130, 60], 5000)).found

@@ -1,0 +1,173 @@
+"""Which moving blue blob is the glove: every blob is tracked frame to frame and keeps the label it was born with.
+
+A blob is born a glove only if it is part of the person's foreground region (the glove is on the
+end of the arm, and the arm joins the body); one that enters from elsewhere, or apart from the
+person, is another object for as long as its track lives, even when it later crosses the person.
+A blob that reappears near where a track was lost inherits that track's label (trajectory
+continuity), so an object that hides behind the arm for a moment does not come back as a glove.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+#: The person's region must be at least this many times the blob's area besides the blob (the arm and body).
+BODY_TO_BLOB = 3.0
+
+
+@dataclass
+class BlueTrack:
+    """One blue blob over time: centre and velocity (px, px/frame), area, label, frames since last seen."""
+
+    ident: int
+    u: float
+    v: float
+    du: float
+    dv: float
+    area: float
+    glove: bool
+    age: int = 0
+    missed: int = 0
+    component: int = 0   # label in this frame's component image (0: not seen this frame)
+
+    def predict(self) -> tuple[float, float]:
+        k = self.missed + 1
+        return self.u + k * self.du, self.v + k * self.dv
+
+
+class BlueTracks:
+    """Nearest-neighbour tracking of the blobs of the moving-blue mask; ``update`` labels this frame's blobs."""
+
+    def __init__(self, min_area_px: int, gate_px: float, keep_frames: int) -> None:
+        self.min_area = max(1, int(min_area_px))
+        self.gate_px = float(gate_px)
+        self.keep_frames = int(keep_frames)
+        self.tracks: list[BlueTrack] = []
+        self.labels: np.ndarray | None = None
+        self.stats: np.ndarray | None = None
+        self._next = 0
+
+    def reset(self) -> None:
+        self.tracks = []
+
+    @staticmethod
+    def _components(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """Connected components of a sparse mask, labelled only inside the box around its pixels (cheap)."""
+        x, y, w, h = cv2.boundingRect(mask)
+        labels = np.zeros(mask.shape, np.int32)
+        if w == 0 or h == 0:
+            return 1, labels, np.zeros((1, 5), np.int32), np.zeros((1, 2))
+        n, roi, stats, cents = cv2.connectedComponentsWithStats(mask[y:y + h, x:x + w], connectivity=8)
+        labels[y:y + h, x:x + w] = roi
+        stats[:, 0] += x
+        stats[:, 1] += y
+        cents += (x, y)
+        return n, labels, stats, cents
+
+    def _gate(self, t: BlueTrack) -> float:
+        """The association radius grows with the track's speed and the time since it was seen."""
+        return self.gate_px * (1.0 + 0.5 * t.missed) + np.hypot(t.du, t.dv)
+
+    def update(self, moving_blue: np.ndarray, person: np.ndarray | None) -> list[BlueTrack]:
+        """Associate this frame's blobs with the tracks; ``person`` is the person's 0/1 foreground region."""
+        n, labels, stats, cents = self._components(moving_blue)
+        self.labels, self.stats = labels, stats
+        blobs = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= self.min_area]
+        for t in self.tracks:
+            t.component = 0
+        pairs = []
+        for t in self.tracks:
+            pu, pv = t.predict()
+            gate = self._gate(t)
+            for b in blobs:
+                d = float(np.hypot(cents[b, 0] + 0.5 - pu, cents[b, 1] + 0.5 - pv))
+                if d <= gate + 0.5 * np.sqrt(stats[b, cv2.CC_STAT_AREA]):
+                    pairs.append((d, t.ident, b))
+        pairs.sort()
+        by_id = {t.ident: t for t in self.tracks}
+        taken_t: set[int] = set()
+        owners: dict[int, list[BlueTrack]] = {}
+        for _, tid, b in pairs:
+            # Each track takes its nearest blob; a blob may hold two tracks (two objects merged in the image).
+            if tid in taken_t:
+                continue
+            taken_t.add(tid)
+            owners.setdefault(b, []).append(by_id[tid])
+        gone: set[int] = set()
+        for b, ts in owners.items():
+            # Tracks of one label on one blob are one object (pieces of a glove cut by something in front):
+            # the oldest goes on.
+            for label in (True, False):
+                same = sorted((t for t in ts if t.glove == label), key=lambda t: -t.age)
+                gone.update(t.ident for t in same[1:])
+            ts[:] = [t for t in ts if t.ident not in gone]
+        self.tracks = [t for t in self.tracks if t.ident not in gone]
+        for b, ts in owners.items():
+            cu, cv_ = cents[b, 0] + 0.5, cents[b, 1] + 0.5
+            for t in ts:
+                t.component = b
+                if len(ts) == 1:
+                    t.du, t.dv = 0.5 * t.du + 0.5 * (cu - t.u), 0.5 * t.dv + 0.5 * (cv_ - t.v)
+                    t.u, t.v, t.area = cu, cv_, float(stats[b, cv2.CC_STAT_AREA])
+                else:  # merged: each coasts on its own velocity until they part
+                    t.u, t.v = t.u + t.du, t.v + t.dv
+                t.missed, t.age = 0, t.age + 1
+        for t in self.tracks:
+            if t.component == 0:
+                t.missed += 1
+        self.tracks = [t for t in self.tracks if t.missed <= self.keep_frames]
+        lost = [t for t in self.tracks if t.missed > 0]
+        for b in blobs:
+            if b in owners:
+                continue
+            self.tracks.append(self._born(b, cents[b] + 0.5, float(stats[b, cv2.CC_STAT_AREA]), labels, person, lost))
+        return self.tracks
+
+    def _born(self, b: int, centre: np.ndarray, area: float, labels: np.ndarray,
+              person: np.ndarray | None, lost: list[BlueTrack]) -> BlueTrack:
+        """A new blob: the label of a lost track it could be, else glove only if it lies on the person."""
+        glove = None
+        best = np.inf
+        for t in lost:
+            pu, pv = t.predict()
+            d = float(np.hypot(centre[0] - pu, centre[1] - pv))
+            if d <= self._gate(t) + 0.5 * np.sqrt(area) and d < best:
+                best, glove = d, t.glove
+        if glove is None:
+            glove = bool(person is not None and self._on_person(b, labels, person))
+        self._next += 1
+        return BlueTrack(self._next, float(centre[0]), float(centre[1]), 0.0, 0.0, area, glove, component=b)
+
+    def _on_person(self, b: int, labels: np.ndarray, person: np.ndarray) -> bool:
+        """Most of the blob lies in the person's region, and that region is mostly not the blob: a body is attached."""
+        x, y, w, h = (int(s) for s in self.stats[b, :4])
+        inside = labels[y:y + h, x:x + w] == b
+        area = np.count_nonzero(inside)
+        on = np.count_nonzero(person[y:y + h, x:x + w][inside])
+        return bool(on >= 0.5 * area and cv2.countNonZero(person) - on >= BODY_TO_BLOB * area)
+
+    def sharing(self, track: BlueTrack) -> list[BlueTrack]:
+        """The other tracks that hold the same blob this frame (objects overlapping in the image)."""
+        return [t for t in self.tracks if t is not track and t.component and t.component == track.component]
+
+    def merged(self, track: BlueTrack) -> bool:
+        return bool(self.sharing(track))
+
+    @staticmethod
+    def correct(track: BlueTrack, u: float, v: float) -> None:
+        """Move a track to where the template matcher found its object (the only way through a merge)."""
+        track.du, track.dv = 0.5 * track.du + 0.5 * (u - track.u + track.du), 0.5 * track.dv + 0.5 * (v - track.v + track.dv)
+        track.u, track.v = u, v
+
+    def glove_track(self) -> BlueTrack | None:
+        """The oldest glove-labelled track seen in this frame, if any."""
+        seen = [t for t in self.tracks if t.glove and t.component]
+        return max(seen, key=lambda t: t.age) if seen else None
+
+    def other_components(self) -> list[int]:
+        """Components held only by non-glove tracks this frame (merged ones are kept)."""
+        glove_c = {t.component for t in self.tracks if t.glove and t.component}
+        return sorted({t.component for t in self.tracks if not t.glove and t.component} - glove_c)

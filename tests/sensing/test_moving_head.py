@@ -1,0 +1,85 @@
+"""Human search with a moving head: the memory follows a slow pan/tilt, the person stays found during and after it,
+and a person who stands for a minute is not absorbed into the memory."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from common.config.perception import SensingConfig
+from conftest import run_pipeline
+from evaluation.tracking import iou
+from sensing_cpu.human_search import HumanSearch
+
+PAN_FROM_S, PAN_TO_S = 4.0, 16.0
+
+
+def sweep(t_s: float) -> tuple[float, float]:
+    """Still, then a slow sweep of +-0.25 rad pan (and +-0.05 rad tilt) over 12 s, then still again."""
+    if PAN_FROM_S <= t_s < PAN_TO_S:
+        s = t_s - PAN_FROM_S
+        return 0.25 * np.sin(2 * np.pi * s / 12.0), 0.05 * np.sin(2 * np.pi * s / 6.0)
+    return 0.0, 0.0
+
+
+def agreement(results, a: int, b: int) -> tuple[float, float, float]:
+    """Detected rate, share of frames with person-box IoU >= 0.5, and the median IoU, over frames a..b."""
+    seg = [(r, t) for r, t in results[a:b] if t["person_bbox"] is not None]
+    assert len(seg) > 0.9 * (b - a)
+    ious = np.array([iou(r.human.bbox, t["person_bbox"]) for r, t in seg])
+    return float(np.mean([r.human.detected for r, _ in seg])), float(np.mean(ious >= 0.5)), float(np.median(ious))
+
+
+@pytest.fixture(scope="module")
+def panned(sequence):
+    return run_pipeline(sequence("pan", 900, head=sweep))
+
+
+def test_person_found_while_the_head_pans(panned):
+    detected, good, median = agreement(panned, int(PAN_FROM_S * 30), int(PAN_TO_S * 30))
+    assert detected >= 0.95 and good >= 0.9 and median >= 0.7, (detected, good, median)
+
+
+def test_person_found_after_the_head_stops(panned):
+    detected, good, median = agreement(panned, int(PAN_TO_S * 30) + 30, 900)
+    assert detected >= 0.98 and good >= 0.95 and median >= 0.7, (detected, good, median)
+
+
+def test_glove_tracked_while_the_head_pans(panned):
+    """The glove pixel error stays small while the view moves (the foreground is registered)."""
+    errors = [np.hypot(r.hand.u - t["glove"]["u"], r.hand.v - t["glove"]["v"])
+              for r, t in panned[int(PAN_FROM_S * 30):int(PAN_TO_S * 30)] if t["glove"]["visible"] and r.hand.found]
+    visible = sum(t["glove"]["visible"] for _, t in panned[int(PAN_FROM_S * 30):int(PAN_TO_S * 30)])
+    assert len(errors) >= 0.9 * visible and np.median(errors) <= 1.5, (len(errors), visible, np.median(errors))
+
+
+def test_pan_is_followed_not_relearnt(sequence):
+    """No relearn during the sweep; a memory no wider than the view (nothing to follow on) relearns on every move."""
+    frames = sequence("pan", 900, head=sweep)
+    search = HumanSearch(SensingConfig())
+    for _, img, _ in frames:
+        search.update(img)
+    assert search.relearns == 0
+    fixed = HumanSearch(SensingConfig(pan_memory_margin=0.0))
+    for _, img, _ in frames:
+        fixed.update(img)
+    assert fixed.relearns > 50
+
+
+def test_person_standing_a_minute_is_not_absorbed(sequence):
+    """60 s in front of the robot (gesturing, body still): the person box still matches at the end."""
+    results = run_pipeline(sequence("minute", 1800 + 90))
+    detected, good, _ = agreement(results, 1800, 1890)
+    assert detected >= 0.98 and good >= 0.95, (detected, good)
+
+
+def test_view_shift_moves_the_view_over_the_memory():
+    """A synthetic 3 px pan of a textured room moves the view ~3 px over the memory, without a relearn."""
+    rng = np.random.default_rng(2)
+    room = (rng.random((60, 90, 3)) * 255).astype(np.uint8).repeat(2, 0).repeat(2, 1)
+    search = HumanSearch(SensingConfig())
+    search.update(room[:, 10:170])
+    start = search.offset.copy()
+    search.update(room[:, 7:167])   # the content moved 3 px right: the camera turned left
+    assert search.offset[0] == pytest.approx(start[0] - 3.0, abs=0.3)
+    assert search.offset[1] == pytest.approx(start[1], abs=0.3)
+    assert search.relearns == 0
