@@ -40,31 +40,46 @@ class PersonBody:
     def _segment(self, name: str, a: np.ndarray, b: np.ndarray) -> None:
         self._place(name, (a + b) / 2, z_to(b - a))
 
-    def pose(self, base_xy: tuple[float, float], hand_rel: np.ndarray, t_s: float, walking: bool) -> None:
-        """Person frame -> world: the person faces the robot (-x), so its right (+y) is world +y."""
+    def hide(self) -> None:
+        """Out of the room (under the floor): the person has not entered yet."""
+        for pid in self.ids:
+            p.resetBasePositionAndOrientation(pid, [0, 0, -5], [0, 0, 0, 1], physicsClientId=self.client)
+        self.glove_world = np.array([0.0, 0.0, -5.0])
+
+    def pose(self, base_xy: tuple[float, float], hand_rel: np.ndarray, t_s: float, walking: bool,
+             yaw_rad: float = 0.0) -> None:
+        """Person frame -> world, turned by ``yaw_rad`` about z: at yaw 0 the person faces the robot
+        along -x, the person frame's +x is world +x (away from the robot) and its +y (their right) world +y."""
         origin = np.array([base_xy[0], base_xy[1], 0.0])
+        yaw = float(yaw_rad)
+        rot = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+        orn = p.getQuaternionFromEuler([0.0, 0.0, yaw])
+
+        def at(offset) -> np.ndarray:
+            return origin + rot @ np.asarray(offset, dtype=float)
+
         bob = 0.015 * np.sin(2 * np.pi * 1.8 * t_s) if walking else 0.0
         swing = 0.12 * np.sin(2 * np.pi * 0.9 * t_s) if walking else 0.0
-        self._place("leg_r", origin + [swing, 0.1, 0.42])
-        self._place("leg_l", origin + [-swing, -0.1, 0.42])
-        self._place("torso", origin + [0, 0, 1.12 + bob])
-        self._place("head", origin + [0, 0, 1.55 + bob])
-        shoulder_l = origin + [0.0, -0.25, 1.36 + bob]
-        self._segment("arm_l", shoulder_l, shoulder_l + [0.03 - swing, -0.04, -0.6])
-        shoulder = origin + SHOULDER + [0, 0, bob]
-        hand = origin + hand_rel
-        self._segment("upper_r", shoulder, elbow := self._elbow(shoulder, hand))
+        self._place("leg_r", at([swing, 0.1, 0.42]), orn)
+        self._place("leg_l", at([-swing, -0.1, 0.42]), orn)
+        self._place("torso", at([0, 0, 1.12 + bob]), orn)
+        self._place("head", at([0, 0, 1.55 + bob]))
+        shoulder_l = at([0.0, -0.25, 1.36 + bob])
+        self._segment("arm_l", shoulder_l, shoulder_l + rot @ np.array([0.03 - swing, -0.04, -0.6]))
+        shoulder = at(SHOULDER + [0, 0, bob])
+        hand = at(hand_rel)
+        self._segment("upper_r", shoulder, elbow := self._elbow(shoulder, hand, rot @ np.array([0.0, 0.4, -1.0])))
         self._segment("fore_r", elbow, hand)
         p.resetBasePositionAndOrientation(self.glove, hand.tolist(), [0, 0, 0, 1], physicsClientId=self.client)
         self.glove_world = hand
 
     @staticmethod
-    def _elbow(shoulder: np.ndarray, hand: np.ndarray) -> np.ndarray:
-        """Two-link arm: the elbow below and outside the shoulder-hand line."""
+    def _elbow(shoulder: np.ndarray, hand: np.ndarray, hint: np.ndarray) -> np.ndarray:
+        """Two-link arm: the elbow below and outside the shoulder-hand line (towards ``hint``)."""
         d = hand - shoulder
         dist = float(np.linalg.norm(d)) or 1e-6
         mid = shoulder + d / 2
         out = max(ARM_SEGMENT_M ** 2 - (dist / 2) ** 2, 0.0) ** 0.5
-        perp = np.array([0.0, 0.4, -1.0]) - d * (np.dot([0.0, 0.4, -1.0], d) / dist ** 2)
+        perp = hint - d * (np.dot(hint, d) / dist ** 2)
         n = np.linalg.norm(perp)
         return mid + (perp / n * out if n > 1e-9 else 0.0)

@@ -1,7 +1,9 @@
-"""What the simulated person does over time: walk in, then gestures (seeded variation) with pauses between.
+"""What the simulated person does over time: enter, walk to a spot, then gestures (seeded variation)
+with pauses between, stepping to a new place between gestures if asked.
 
-Hand positions are 3-D points relative to where the person stands (x towards the robot is -x).
-The timeline is built lazily and cycles through the gesture list for as long as the sim runs.
+Hand positions are 3-D points in the person's frame (x away from the robot, y the person's right);
+where the person stands (world x, y) is part of each segment. The timeline is built lazily and
+cycles through the gesture list for as long as the sim runs.
 """
 from __future__ import annotations
 
@@ -23,13 +25,21 @@ PLANE_CENTRE = (0.15, 0.90)  # (y, z) of gesture (0, 0): in front of the right s
 
 @dataclass
 class Segment:
-    """One stretch of the timeline: the hand moves along ``points`` (n, 3) from t0_s to t1_s."""
+    """One stretch of the timeline: the hand moves along ``points`` (n, 3) from t0_s to t1_s,
+    the person's feet from ``base0`` to ``base1`` (world x, y in m; None: the same place as before)."""
 
     t0_s: float
     t1_s: float
     points: np.ndarray
-    kind: str  # walk, raise, gesture, blend, lower, pause
+    kind: str  # absent, walk, raise, gesture, blend, lower, step, pause
     gesture: str | None = None
+    base0: np.ndarray | None = None
+    base1: np.ndarray | None = None
+
+    def base_at(self, t_s: float) -> np.ndarray:
+        """Where the person stands at ``t_s`` (straight line from base0 to base1)."""
+        s = float(np.clip((t_s - self.t0_s) / max(self.t1_s - self.t0_s, 1e-9), 0.0, 1.0))
+        return self.base0 * (1 - s) + self.base1 * s
 
     def at(self, t_s: float) -> np.ndarray:
         s = (t_s - self.t0_s) / max(self.t1_s - self.t0_s, 1e-9)
@@ -63,11 +73,44 @@ class Script:
         self.rate_hz = cfg.camera_rate_hz
         self.csv = {Path(c).stem: load_csv(c, rate_hz=self.rate_hz) for c in cfg.gesture_csv}
         self.names = list(cfg.gestures) + list(self.csv)
-        walk_s = abs(cfg.person_start_side_m) / cfg.person_walk_speed_m_s
+        # The path has its own random stream, so the gestures' variation is the same with or without it.
+        self.path_rng = np.random.default_rng([cfg.seed, 1])
+        self.start_xy, self.spot_xy = self._entry()
+        t0 = cfg.person_enter_s
+        walk_s = float(np.linalg.norm(self.spot_xy - self.start_xy)) / cfg.person_walk_speed_m_s
         self.walk_s = walk_s
-        self.segments = [Segment(0.0, walk_s, np.array([REST, REST]), "walk")]
+        self.segments = [Segment(t0, t0 + walk_s, np.array([REST, REST]), "walk", None, self.start_xy, self.spot_xy)]
+        if t0 > 0:
+            self.segments.insert(0, Segment(0.0, t0, np.array([REST, REST]), "absent", None, self.start_xy, self.start_xy))
         self.next_gesture = 0
 
+    def _entry(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the person appears and the spot in front of the robot they walk to (world x, y)."""
+        cfg = self.cfg
+        if not cfg.person_seeded_path:
+            return (np.array([cfg.person_distance_m, cfg.person_start_side_m]),
+                    np.array([cfg.person_distance_m, 0.0]))
+        rng = self.path_rng
+        bearing = np.radians(rng.uniform(*cfg.person_bearing_range_deg))
+        distance = rng.uniform(*cfg.person_distance_range_m)
+        spot = distance * np.array([np.cos(bearing), np.sin(bearing)])
+        side = 1.0 if rng.uniform() < 0.5 else -1.0
+        start = np.array([spot[0], side * rng.uniform(*cfg.person_start_range_m)])
+        return start, spot
+
+    def _step_target(self, here: np.ndarray) -> np.ndarray:
+        """A seeded sideways step from ``here`` that keeps the person within the bearing and distance ranges."""
+        cfg = self.cfg
+        rng = self.path_rng
+        length = rng.uniform(0.4, 1.0) * cfg.person_step_max_m
+        lo, hi = np.radians(cfg.person_bearing_range_deg) if cfg.person_seeded_path else (-0.5, 0.5)
+        for _ in range(8):
+            direction = 1.0 if rng.uniform() < 0.5 else -1.0
+            there = here + np.array([rng.uniform(-0.3, 0.3) * length, direction * length])
+            bearing, distance = np.arctan2(there[1], there[0]), float(np.hypot(*there))
+            if lo <= bearing <= hi and 0.8 <= distance <= 4.0:
+                return there
+        return here
     def to_3d(self, plane_xy: np.ndarray) -> np.ndarray:
         """Gesture-plane points ([-1, 1], +x person's right, +y up) to person-frame metres."""
         half = self.cfg.hand_plane_half_m
@@ -96,7 +139,17 @@ class Script:
             out.append(Segment(t0, t0 + (len(pts) - 1) / self.rate_hz, pts, "gesture", name))
         t0 = out[-1].t1_s
         out.append(Segment(t0, t0 + TRANSITION_S, np.array([reps[-1][-1], REST]), "lower", name))
-        out.append(Segment(out[-1].t1_s, out[-1].t1_s + max(self.cfg.pause_s, 1e-3), np.array([REST, REST]), "pause"))
+        here = self.segments[-1].base1
+        for seg in out:
+            seg.base0 = seg.base1 = here
+        if self.cfg.person_step_max_m > 0:
+            there = self._step_target(here)
+            t0 = out[-1].t1_s
+            step_s = float(np.linalg.norm(there - here)) / self.cfg.person_walk_speed_m_s
+            out.append(Segment(t0, t0 + step_s, np.array([REST, REST]), "step", None, here, there))
+            here = there
+        out.append(Segment(out[-1].t1_s, out[-1].t1_s + max(self.cfg.pause_s, 1e-3), np.array([REST, REST]), "pause",
+                           None, here, here))
         self.segments.extend(out)
 
     def segment(self, t_s: float) -> Segment:
@@ -112,9 +165,6 @@ class Script:
                 hi = mid
         return self.segments[lo]
 
-    def person_side_m(self, t_s: float) -> float:
-        """The person's sideways position (world y): walks from the start side to 0, then stays."""
-        start = self.cfg.person_start_side_m
-        if t_s >= self.walk_s:
-            return 0.0
-        return start + np.sign(-start) * self.cfg.person_walk_speed_m_s * t_s
+    def person_xy(self, t_s: float) -> np.ndarray:
+        """Where the person stands at ``t_s`` (world x, y in m)."""
+        return self.segment(t_s).base_at(t_s)

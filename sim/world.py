@@ -59,10 +59,15 @@ class World:
             self.state = "absent"
             return None
         seg = self.script.segment(self.t_s)
-        walking = seg.kind == "walk"
-        side = self.script.person_side_m(self.t_s)
-        self.person.pose((self.cfg.person_distance_m, side), seg.at(self.t_s), self.t_s, walking)
         self.state = seg.kind
+        if seg.kind == "absent":
+            self.person.hide()
+            return None
+        xy = seg.base_at(self.t_s)
+        # The person faces the robot from the spot they stand on or walk to (so the default walk-in,
+        # to the spot straight ahead, is a sideways walk facing the robot).
+        yaw = float(np.arctan2(seg.base1[1], seg.base1[0]))
+        self.person.pose((float(xy[0]), float(xy[1])), seg.at(self.t_s), self.t_s, seg.kind in ("walk", "step"), yaw)
         if seg.kind == "gesture":
             return {"name": seg.gesture, "phase": round(seg.phase(self.t_s), 4)}
         return None
@@ -86,7 +91,24 @@ class World:
         rgb, seg = self.camera.render()
         if self.brightness != 1.0:
             rgb = np.clip(rgb.astype(np.float32) * self.brightness, 0, 255).astype(np.uint8)
-        return rgb, {"glove": self._glove_truth(seg), "person_bbox": self._person_bbox(seg), "gesture": gesture}
+        return rgb, {"glove": self._glove_truth(seg), "person_bbox": self._person_bbox(seg), "gesture": gesture,
+                     "person": self._person_truth(seg)}
+
+    def _person_truth(self, seg: np.ndarray) -> dict[str, Any] | None:
+        """Where the person is: their state, world place and bearing, and their centroid in the image."""
+        if self.person is None:
+            return None
+        xy = self.script.person_xy(self.t_s)
+        mask = self._person_mask(seg)
+        rows, cols = np.nonzero(mask)
+        centroid = [round(float(cols.mean()) + 0.5, 2), round(float(rows.mean()) + 0.5, 2)] if len(rows) else None
+        return {"state": self.state, "xy_m": [round(float(xy[0]), 3), round(float(xy[1]), 3)],
+                "bearing_rad": round(float(np.arctan2(xy[1], xy[0])), 4), "centroid_px": centroid,
+                "pixels": int(len(rows))}
+
+    def _person_mask(self, seg: np.ndarray) -> np.ndarray:
+        idx = np.clip(seg + 1, 0, len(self._person_lut) - 1)
+        return self._person_lut[idx] & (seg >= 0)
 
     def _glove_truth(self, seg: np.ndarray) -> dict[str, Any] | None:
         if self.person is None:
@@ -101,8 +123,7 @@ class World:
                 "fraction": round(fraction, 3), "radius_px": round(radius_px, 2)}
 
     def _person_bbox(self, seg: np.ndarray) -> list[float] | None:
-        idx = np.clip(seg + 1, 0, len(self._person_lut) - 1)
-        mask = self._person_lut[idx] & (seg >= 0)
+        mask = self._person_mask(seg)
         rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
         if len(rows) == 0:
             return None
@@ -110,6 +131,8 @@ class World:
 
     def describe(self) -> dict[str, Any]:
         """A small summary for hubot/sim/state."""
-        return {"person": self.state, "t_s": round(self.t_s, 3), "gestures": self.script.names,
+        xy = self.script.person_xy(self.t_s)
+        return {"person": self.state, "person_xy_m": [round(float(xy[0]), 3), round(float(xy[1]), 3)],
+                "t_s": round(self.t_s, 3), "gestures": self.script.names,
                 "distractor": self.cfg.distractor, "brightness": self.brightness, "occluding": self.occluding,
                 "camera": [self.cfg.camera_width, self.cfg.camera_height], "seed": self.cfg.seed}

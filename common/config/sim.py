@@ -5,6 +5,10 @@ from dataclasses import dataclass, field
 
 from common.config import _fields as f
 
+#: The library gestures of the sim person (their shapes are in sim/gesture_library.py, which checks it
+#: has exactly these): data here, so validating the config needs nothing from sim/.
+GESTURE_NAMES: tuple[str, ...] = ("circle_cw", "circle_ccw", "wave", "up_down", "figure_eight", "triangle", "square")
+
 
 @dataclass
 class SimConfig:
@@ -37,6 +41,19 @@ class SimConfig:
     person_start_side_m: float = -2.2
     #: ... walking at this speed (m/s).
     person_walk_speed_m_s: float = 0.8
+    #: Sim time at which the person appears at the side and starts walking in (s; absent before).
+    person_enter_s: float = 0.0
+    #: Seed the entry (side and place) and the spot walked to from ``seed`` (false: the fixed values above).
+    person_seeded_path: bool = False
+    #: Seeded entry: the person appears this far to the side (m, [min, max]), on a seeded side ...
+    person_start_range_m: list[float] = field(default_factory=lambda: [1.8, 3.0])
+    #: ... and walks to a spot at a seeded bearing from the robot (deg, + left; beyond +-30 the
+    #: spot is outside the head camera's view at pan 0) ...
+    person_bearing_range_deg: list[float] = field(default_factory=lambda: [-55.0, 55.0])
+    #: ... and a seeded distance (m).
+    person_distance_range_m: list[float] = field(default_factory=lambda: [1.1, 1.6])
+    #: Between gestures the person steps up to this far sideways to a new place (m; 0 = stays put).
+    person_step_max_m: float = 0.0
     #: Library gestures performed in turn (sim/gesture_library.py), then the CSV ones.
     gestures: list[str] = field(default_factory=lambda: ["circle_cw", "circle_ccw", "wave", "up_down",
                                                          "figure_eight", "triangle", "square"])
@@ -67,7 +84,12 @@ class SimConfig:
         f.number(s, "person_distance_m", self.person_distance_m, lo=0.6, hi=4.0)
         f.number(s, "person_start_side_m", self.person_start_side_m, lo=-6.0, hi=6.0)
         f.number(s, "person_walk_speed_m_s", self.person_walk_speed_m_s, lo=0.05, hi=3.0)
-        from sim.gesture_library import GESTURE_NAMES  # lazy: the names live with the shapes
+        f.number(s, "person_enter_s", self.person_enter_s, lo=0.0, hi=3600.0)
+        f.bool_(s, "person_seeded_path", self.person_seeded_path)
+        _range(s, "person_start_range_m", self.person_start_range_m, 0.3, 6.0)
+        _range(s, "person_bearing_range_deg", self.person_bearing_range_deg, -80.0, 80.0)
+        _range(s, "person_distance_range_m", self.person_distance_range_m, 0.6, 4.0)
+        f.number(s, "person_step_max_m", self.person_step_max_m, lo=0.0, hi=2.0)
         if not isinstance(self.gestures, list) or not all(isinstance(g, str) for g in self.gestures):
             f.fail(s, "gestures", self.gestures, "must be a list of gesture names")
         for g in self.gestures:
@@ -80,3 +102,11 @@ class SimConfig:
         f.number(s, "gesture_duration_s", self.gesture_duration_s, lo=0.3, hi=60.0)
         f.number(s, "pause_s", self.pause_s, lo=0.0, hi=60.0)
         f.number(s, "hand_plane_half_m", self.hand_plane_half_m, lo=0.05, hi=0.5)
+
+
+def _range(section: str, key: str, value: object, lo: float, hi: float) -> None:
+    """Check a [min, max] pair of numbers within [lo, hi]."""
+    ok = (isinstance(value, list) and len(value) == 2
+          and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value))
+    if not ok or not lo <= value[0] <= value[1] <= hi:
+        f.fail(section, key, value, f"must be [min, max] with {lo} <= min <= max <= {hi}")

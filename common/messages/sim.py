@@ -21,6 +21,9 @@ class SimTruth(JsonMessage):
     glove: dict[str, Any] | None = None
     person_bbox: list[float] | None = None
     gesture: dict[str, Any] | None = None
+    #: The person: {"state", "xy_m" (world, m), "bearing_rad" (+ left), "centroid_px" [u, v] of their
+    #: pixels in frame ``frame`` (null when none show), "pixels"}; null without a person.
+    person: dict[str, Any] | None = None
 
 
 @dataclass

@@ -48,6 +48,8 @@ class HeadWorld:
     rate_hz: float = 30.0
     command_rate_hz: float = 100.0
     blind_while_moving: bool = True
+    #: The detected box never changes (a memory artefact, or a person who does not move at all).
+    frozen_box: bool = False
     t_s: float = 0.0
     events: list[tuple[str, dict]] = field(default_factory=list)
 
@@ -76,8 +78,9 @@ class HeadWorld:
         u, v, depth = project(point, self.pose["head_pan"], self.pose["head_tilt"])
         if depth <= 0 or not (0 <= u < WIDTH and 0 <= v < HEIGHT):
             return HumanObservation(frame=self._frame, stamp=t_s, detected=False)
+        arm_px = 0.0 if self.frozen_box else 6.0 * math.sin(2 * math.pi * 0.5 * t_s)  # a gesturing arm
         return HumanObservation(frame=self._frame, stamp=t_s, detected=True,
-                                bbox=[u - 10, v - 30, 20, 60], centroid=[float(u), float(v)])
+                                bbox=[u - 10, v - 30, 20 + arm_px, 60], centroid=[float(u), float(v)])
 
     def run(self, duration_s: float, on_human: Callable[[HumanObservation], None],
             tick: Callable[[float], object] | None = None, until: Callable[[object], bool] | None = None) -> object:

@@ -111,9 +111,31 @@ def test_lost_for_counts_from_the_last_sighting_and_reset_forgets():
 def test_without_joint_states_the_servo_aims_from_its_own_target():
     servo = HeadServo(load_config().search, (WIDTH, HEIGHT), lambda: {"head_pan": None, "head_tilt": None})
     assert servo.request(0.0) == {"head_pan": 0.0, "head_tilt": 0.0}
-    servo.update(HumanObservation(frame=0, stamp=0.0, detected=True, bbox=[100, 40, 20, 40],
-                                  centroid=[WIDTH / 2 + 40, HEIGHT / 2]), 1.0)
-    assert servo.request(1.0)["head_pan"] < -0.1
+    for k in range(servo.cfg.confirm_frames):
+        assert servo.request(1.0)["head_pan"] == 0.0  # not yet confirmed
+        servo.update(HumanObservation(frame=k, stamp=0.0, detected=True, bbox=[100, 40, 20, 40],
+                                      centroid=[WIDTH / 2 + 40, HEIGHT / 2]), 1.0 + k / 30)
+    assert servo.request(1.1)["head_pan"] < -0.1
+
+
+def test_one_frame_phantoms_and_jumps_do_not_move_the_head():
+    """Every 4th frame the human search reports a blob elsewhere (beyond jump_px): the head stays on the person."""
+    rng = np.random.default_rng(3)
+    world = HeadWorld(person=lambda t: bearing_point(0.0, 0.0))
+    servo = make(world)
+    frames = {"n": 0}
+
+    def noisy(obs):
+        frames["n"] += 1
+        if obs.detected and frames["n"] % 4 == 0:
+            obs = HumanObservation(frame=obs.frame, stamp=obs.stamp, detected=True, bbox=[0, 0, 10, 10],
+                                   centroid=[WIDTH / 2 + float(rng.choice([-1, 1]) * rng.uniform(25, 75)),
+                                             float(rng.uniform(0, HEIGHT))])
+        servo.update(obs, world.t_s)
+
+    world.run(5.0, noisy)
+    assert servo.retargets == 0 and servo.unconfirmed > 0
+    assert abs(world.pose["head_pan"]) < 1e-6 and servo.centred(world.t_s)
 
 
 def test_targets_stay_within_the_joint_limits():

@@ -45,6 +45,15 @@ def test_sweep_points_cover_the_pan_range_and_zig_zag_in_tilt():
     assert cfg.sweep_pan_step_rad < np.radians(cfg.camera_hfov_deg)
 
 
+@pytest.mark.parametrize("pan, first", [(0.0, [2, 1, 0, 3, 4]), (0.5, [3, 4, 2, 1, 0]), (-1.2, [0, 1, 2, 3, 4]),
+                                        (1.1, [4, 3, 2, 1, 0])])
+def test_a_sweep_starts_at_the_nearest_point_and_goes_to_the_nearer_end_first(pan, first):
+    world = HeadWorld()
+    world.pose["head_pan"] = pan
+    search = make(world)
+    assert search._order == first
+
+
 def test_an_empty_sweep_dwells_at_every_point_then_the_base_turns():
     world = HeadWorld()
     search = make(world)
@@ -87,7 +96,10 @@ def test_a_person_in_view_is_found_centred_and_handed_to_interaction():
     assert "centred" in suggestion.reason
     du, dv = search.servo.error_px
     assert max(abs(du), abs(dv)) <= search.cfg.centred_px
-    assert search.phase == TRACKING and "person_found" in world.event_names()
+    assert search.phase == TRACKING and world.event_names() == ["person_found", "person_centred"]
+    assert search.summary()["centred"] is True
+    run(world, search, 1.0)  # centred and staying so: said once
+    assert world.event_names().count("person_centred") == 1
     assert "base_turn" not in world.event_names()
     assert search.summary()["phase"] == "tracking"
 
@@ -132,3 +144,12 @@ def test_no_base_turn_when_disabled():
     run(world, search, 25.0)
     assert search.sweeps >= 2 and "base_turn" not in world.event_names()
     assert world.arbiter.owner(Channel.BASE) is None
+
+
+def test_a_box_that_never_changes_is_not_taken_for_a_person():
+    """A left-over blob of sensing's memory: it stops counting after stale_s, the search sweeps on."""
+    world = HeadWorld(person=lambda t: bearing_point(0.1, 0.0), frozen_box=True)
+    search = make(world)
+    run(world, search, search.cfg.stale_s + search.cfg.lost_timeout_s + 1.0)
+    assert "person_lost" in world.event_names() and search.servo.stale > 0
+    assert search.phase == "sweeping"

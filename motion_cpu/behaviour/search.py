@@ -1,0 +1,194 @@
+"""Human search (paper: the first of the robot's three modes): sweep the head, turn the base, centre the person.
+
+Phases: ``sweeping`` - the head visits dwell points over the pan range (zig-zagging through
+the sweep tilts), staying ``dwell_s`` at each so sensing's background settles and a person
+shows up; ``turning`` - after a full sweep found nobody, the base turns by ``base_turn_rad``
+(the wheels, velocity-commanded), then a new sweep starts; ``tracking`` - a person is seen:
+the head servo centres them and follows them as they move. Once centred the behaviour
+suggests interaction (the coordinator follows only under ``auto``); lost for
+``lost_timeout_s``, it sweeps again, starting where the person was last seen.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from common.config.search import SearchConfig
+from common.messages import HandSample, HumanObservation
+from common.modes import BehaviourName
+from motion_cpu.actuation.arbiter import Channel
+from motion_cpu.behaviour.base import BehaviourContext, Suggestion
+from motion_cpu.behaviour.head_servo import PAN, HeadServo
+
+SWEEPING, TURNING, TRACKING = "sweeping", "turning", "tracking"
+#: A dwell point is reached when the measured pose is this close (rad).
+ARRIVED_RAD = 0.03
+
+
+def sweep_points(cfg: SearchConfig) -> list[tuple[float, float]]:
+    """Dwell points (pan, tilt) from the lowest pan to the highest, both ends included, tilts in turn."""
+    n = max(1, math.ceil((PAN.upper_rad - PAN.lower_rad) / cfg.sweep_pan_step_rad - 1e-9))
+    pans = [PAN.lower_rad + k * (PAN.upper_rad - PAN.lower_rad) / n for k in range(n + 1)]
+    tilts = cfg.sweep_tilt_rad
+    return [(pan, tilts[k % len(tilts)]) for k, pan in enumerate(pans)]
+
+
+def turn_duration_s(cfg: SearchConfig) -> float:
+    """Time at ``base_turn_wheel_rad_s`` for ``base_turn_rad`` of base yaw (wheels in opposite senses)."""
+    yaw_rate = 2.0 * cfg.wheel_radius_m * cfg.base_turn_wheel_rad_s / cfg.wheel_track_m
+    return abs(cfg.base_turn_rad) / yaw_rate
+
+
+class SearchBehaviour:
+    """Looks for a person and centres them; see the module docstring for the phases."""
+
+    name = BehaviourName.SEARCH
+
+    def __init__(self, cfg: SearchConfig, ctx: BehaviourContext, image_size_px: tuple[int, int]) -> None:
+        self.cfg, self.ctx = cfg, ctx
+        self.servo = HeadServo(cfg, image_size_px, ctx.measured)
+        self.points = sweep_points(cfg)
+        self.turn_s = turn_duration_s(cfg)
+        self.phase = SWEEPING
+        self.sweeps = 0          # full sweeps completed in this visit
+        self.turns = 0
+        self.found = 0
+        self._order: list[int] = []
+        self._point_started_s = 0.0
+        self._arrived_s: float | None = None
+        self._turn_until_s = 0.0
+        self._active = False
+        self._centred_said = False
+
+    # --- Behaviour protocol ---
+    def enter(self, now_s: float, payload: Any = None) -> None:
+        self._active = True
+        self.sweeps = self.turns = 0
+        self.servo.reset(now_s)
+        self.ctx.arbiter.claim(self.name.value, Channel.HEAD, self._head_request)
+        self._start_sweep(now_s)
+
+    def exit(self, now_s: float) -> None:
+        self._active = False
+        self.ctx.arbiter.release(self.name.value)
+        self.phase = SWEEPING
+
+    def on_hand(self, sample: HandSample) -> None:
+        """Search does not use the glove."""
+
+    def on_human(self, obs: HumanObservation) -> None:
+        if self._active and self.phase != TURNING:
+            self.servo.update(obs, self.ctx.clock())
+
+    def tick(self, now_s: float) -> Suggestion | None:
+        if not self._active:
+            return None
+        if self.phase == TRACKING:
+            return self._tick_tracking(now_s)
+        if self.phase == SWEEPING and self.servo.lost_for_s(now_s) <= self.cfg.lost_timeout_s:
+            self.phase = TRACKING
+            self.found += 1
+            self._centred_said = False
+            self.ctx.emit("person_found", error_px=self._error_list(), sweeps=self.sweeps)
+            return self._tick_tracking(now_s)
+        if self.phase == TURNING:
+            if now_s >= self._turn_until_s:
+                self.ctx.arbiter.release(self.name.value, (Channel.BASE,))
+                self._start_sweep(now_s)
+            return None
+        self._tick_sweep(now_s)
+        return None
+
+    def summary(self) -> dict[str, Any]:
+        return {"phase": self.phase, "error_px": self._error_list(),
+                "centred": self._active and self.phase == TRACKING and self.servo.centred(self.ctx.clock()),
+                "sweeps": self.sweeps, "turns": self.turns,
+                "found": self.found, "point": self._order[0] if self._order and self.phase == SWEEPING else None,
+                "servo": self.servo.summary()}
+
+    # --- phases ---
+    def _tick_tracking(self, now_s: float) -> Suggestion | None:
+        if self.servo.lost_for_s(now_s) > self.cfg.lost_timeout_s:
+            self.ctx.emit("person_lost", lost_for_s=round(self.servo.lost_for_s(now_s), 2))
+            self.servo.reset(now_s)
+            self._start_sweep(now_s)
+            return None
+        if self.servo.centred(now_s):
+            du, dv = self.servo.error_px or (0.0, 0.0)
+            if not self._centred_said:
+                self._centred_said = True
+                self.ctx.emit("person_centred", error_px=[round(du, 2), round(dv, 2)])
+            return Suggestion(BehaviourName.INTERACTION, reason=f"person centred ({du:+.1f}, {dv:+.1f}) px")
+        return None
+
+    def _start_sweep(self, now_s: float) -> None:
+        """Visit every dwell point once, starting at the one nearest to the head's current pan."""
+        self.phase = SWEEPING
+        pan = self._measured_pan()
+        order = list(range(len(self.points)))
+        nearest = min(order, key=lambda k: abs(self.points[k][0] - pan))
+        # To the nearer end first, then across to the far end: the one jump back is the shortest.
+        middle = (len(order) - 1) / 2
+        if nearest < middle or (nearest == middle and pan <= 0):
+            order = order[nearest::-1] + order[nearest + 1:]
+        else:
+            order = order[nearest:] + order[:nearest][::-1]
+        self._order = order
+        self._go_to_point(now_s)
+
+    def _go_to_point(self, now_s: float) -> None:
+        pan, tilt = self.points[self._order[0]]
+        self.servo.aim(pan, tilt)
+        self._point_started_s = now_s
+        self._arrived_s = None
+
+    def _tick_sweep(self, now_s: float) -> None:
+        target = self.points[self._order[0]]
+        if self._arrived_s is None:
+            m = self.ctx.measured()
+            pan, tilt = m.get("head_pan"), m.get("head_tilt")
+            close = (pan is not None and tilt is not None
+                     and abs(pan - target[0]) <= ARRIVED_RAD and abs(tilt - target[1]) <= ARRIVED_RAD)
+            if close or now_s - self._point_started_s >= self.cfg.move_timeout_s:
+                self._arrived_s = now_s
+            return
+        if now_s - self._arrived_s < self.cfg.dwell_s:
+            return
+        self._order.pop(0)
+        if self._order:
+            self._go_to_point(now_s)
+            return
+        self.sweeps += 1
+        if self.cfg.base_turn_rad == 0.0:
+            self._start_sweep(now_s)
+            return
+        self.phase = TURNING
+        self.turns += 1
+        self._turn_until_s = now_s + self.turn_s
+        self.ctx.arbiter.claim(self.name.value, Channel.BASE, self._base_request)
+        self.ctx.emit("base_turn", angle_rad=round(self.cfg.base_turn_rad, 3), duration_s=round(self.turn_s, 2),
+                      sweeps=self.sweeps)
+
+    # --- requests (called by the driver's thread) ---
+    def _head_request(self, now_s: float) -> dict[str, float]:
+        return self.servo.request(now_s)
+
+    def _base_request(self, now_s: float) -> dict[str, float]:
+        """Turning on the spot: + base_turn_rad (counter-clockwise) is the right wheel forward, the left back."""
+        w = math.copysign(self.cfg.base_turn_wheel_rad_s, self.cfg.base_turn_rad)
+        if self.phase != TURNING or now_s >= self._turn_until_s:
+            w = 0.0
+        return {"r_wheel": w, "l_wheel": -w}
+
+    # --- helpers ---
+    def _measured_pan(self) -> float:
+        pan = self.ctx.measured().get("head_pan")
+        if pan is None or not math.isfinite(pan):
+            target = self.servo.target
+            return target[0] if target else 0.0
+        return float(pan)
+
+    def _error_list(self) -> list[float] | None:
+        err = self.servo.error_px
+        return None if err is None else [round(err[0], 2), round(err[1], 2)]
+
