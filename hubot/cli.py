@@ -1,4 +1,7 @@
-"""``hubot``: run the whole stack, switch modes, read status. ``hubot --help`` lists the commands."""
+"""``hubot``: run the whole stack or the demo, switch modes, read status, record and replay, manage what was learned.
+
+``hubot --help`` lists the commands.
+"""
 from __future__ import annotations
 
 import argparse
@@ -109,6 +112,54 @@ def cmd_config(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_demo(args: argparse.Namespace) -> int:
+    from hubot import demo
+    return demo.run(args, _passthrough(args))
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from hubot import record
+    stop = ShutdownSignal()
+    return record.run(config_from(args), args.file, stop.event, duration_s=args.duration_s)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from hubot import replay
+    if args.rate < 0:
+        die(f"--rate {args.rate}: must be >= 0 (0 = as fast as possible)")
+    from hubot.mcap_io import check_file
+    check_file(args.file)
+    stop = ShutdownSignal()
+    keys = args.keys or list(replay.DEFAULT_KEYS)
+    print(f"hubot replay: publishing {', '.join(keys)} of {args.file} at {args.rate or 'full'} x speed", flush=True)
+    counts = replay.replay(config_from(args), args.file, rate=args.rate, keys=keys, stop=stop.event)
+    print(f"hubot replay: published {sum(counts.values())} messages on {len(counts)} keys", flush=True)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from hubot.report import build_report
+    index = build_report(args.file, args.out, config_from(args))
+    print(f"hubot report: {index}")
+    return 0
+
+
+def cmd_kb(args: argparse.Namespace) -> int:
+    from hubot import kb
+    cfg = config_from(args)
+    if args.action == "list":
+        return kb.cmd_list(cfg)
+    if args.action == "reset":
+        return kb.cmd_reset(cfg, args.yes)
+    if args.arg is None:
+        die(f"hubot kb {args.action} needs {'a NODE number' if args.action == 'show' else 'a FILE'}")
+    if args.action == "show":
+        if not args.arg.isdigit():
+            die(f"hubot kb show: {args.arg!r} is not a node number")
+        return kb.cmd_show(cfg, int(args.arg))
+    return (kb.cmd_export if args.action == "export" else kb.cmd_import)(cfg, args.arg)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hubot", description="Hubot imitation controller")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -142,12 +193,40 @@ def build_parser() -> argparse.ArgumentParser:
     cf.add_argument("action", choices=["show", "check"])
     cf.add_argument("--comments", action="store_true", help="with show: each key's documentation as comments")
     cf.set_defaults(func=cmd_config)
+    dm = sub.add_parser("demo", help="the whole story in the sim with a live view, ending with a report folder")
+    add_common_flags(dm)
+    from hubot.demo import add_arguments
+    add_arguments(dm)
+    dm.set_defaults(func=cmd_demo)
+    rec = sub.add_parser("record", help="record every key of the key space into an MCAP file until Ctrl-C")
+    add_common_flags(rec, can=False)
+    rec.add_argument("file", help="the MCAP file to write, e.g. session.mcap")
+    rec.add_argument("--duration-s", type=float, help="stop after this many seconds")
+    rec.set_defaults(func=cmd_record)
+    rp = sub.add_parser("replay", help="publish a recording back on Zenoh with its timing")
+    add_common_flags(rp, can=False)
+    rp.add_argument("file", help="an MCAP file written by hubot record or hubot demo")
+    rp.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast, 0 = as fast as possible)")
+    rp.add_argument("--keys", nargs="+", metavar="KEYEXPR",
+                    help="keys to publish, relative to the prefix (default sim/**: camera and truth)")
+    rp.set_defaults(func=cmd_replay)
+    rr = sub.add_parser("report", help="build the demo report folder from a recording")
+    add_common_flags(rr, can=False)
+    rr.add_argument("file", help="an MCAP recording")
+    rr.add_argument("--out", required=True, help="the report folder to write")
+    rr.set_defaults(func=cmd_report)
+    kbp = sub.add_parser("kb", help="list, show, export, import or reset the knowledge base (motion.data_dir)")
+    add_common_flags(kbp, can=False)
+    kbp.add_argument("action", choices=["list", "show", "export", "import", "reset"])
+    kbp.add_argument("arg", nargs="?", metavar="NODE|FILE", help="show: a node number; export/import: a JSON file")
+    kbp.add_argument("--yes", action="store_true", help="reset without asking")
+    kbp.set_defaults(func=cmd_kb)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    setup_logging("WARNING" if args.command != "up" else args.log_level)
+    setup_logging("WARNING" if args.command not in ("up",) else args.log_level)
     try:
         return args.func(args)
     except HubotError as err:

@@ -13,7 +13,7 @@ import threading
 import time
 
 from common.cli.flags import add_common_flags
-from common.cli.process import load_or_die, run_process
+from common.cli.process import beat, load_or_die, run_process
 from common.config import Config
 from common.keys import KeySpace
 from common.messages import SensingState
@@ -62,6 +62,7 @@ class Sensing:
     def run(self) -> None:
         log.info("sensing from camera %r", self.cfg.sensing.camera)
         while not self.stop.is_set():
+            beat()  # the service manager's watchdog: fed while this loop runs
             frame = self.source.read(READ_TIMEOUT_S)
             if frame is None:
                 if self.source.ended:
@@ -88,7 +89,7 @@ class Sensing:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hubot-sensing", description=__doc__)
     add_common_flags(parser)  # the CAN flags are accepted (and unused) so every process takes the same flags
-    parser.add_argument("--camera", metavar="SOURCE", help="sim | file:PATH | device:N (sensing.camera)")
+    parser.add_argument("--camera", metavar="SOURCE", help="sim | file:PATH | mcap:PATH | device:N (sensing.camera)")
     parser.add_argument("--fast", action="store_true", help="play a file as fast as possible (sensing.realtime=false)")
     parser.add_argument("--debug-overlay", action="store_true", help="publish overlay frames on hubot/sensing/debug")
     args = parser.parse_args(argv)

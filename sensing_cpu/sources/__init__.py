@@ -6,5 +6,6 @@ from sensing_cpu.sources.base import CameraSource, SourceContext, SourceError, o
 # Importing the backends registers them.
 from sensing_cpu.sources import sim as _sim  # noqa: F401,E402
 from sensing_cpu.sources import video as _video  # noqa: F401,E402
+from sensing_cpu.sources import mcap as _mcap  # noqa: F401,E402
 
 __all__ = ["CameraSource", "SourceContext", "SourceError", "open_source", "register"]

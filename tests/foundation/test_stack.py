@@ -146,7 +146,7 @@ def test_losing_sensing_falls_back_to_search(stack):
 
 
 def hubot_cli(stack, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "common.cli.hubot", *args, "--connect", f"tcp/127.0.0.1:{stack.zenoh_port}"],
+    return subprocess.run([sys.executable, "-m", "hubot.cli", *args, "--connect", f"tcp/127.0.0.1:{stack.zenoh_port}"],
                           capture_output=True, text=True, timeout=60)
 
 
@@ -171,6 +171,6 @@ def test_hubot_cli_sets_and_reads_the_mode_and_reports_status(stack):
 
 
 def test_hubot_cli_without_a_robot_says_so():
-    out = subprocess.run([sys.executable, "-m", "common.cli.hubot", "mode", "get", "--connect", f"tcp/127.0.0.1:{free_port()}"],
+    out = subprocess.run([sys.executable, "-m", "hubot.cli", "mode", "get", "--connect", f"tcp/127.0.0.1:{free_port()}"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "hubot-motion is not reachable" in out.stderr

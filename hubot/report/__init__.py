@@ -1,0 +1,169 @@
+"""The demo's report: figures, tables, a video and ``summary.json`` from a recording and the knowledge base.
+
+``build_report`` writes ``index.html`` (static, opens from disk), ``fig*.png``,
+``session.mp4`` and ``summary.json`` into the report folder and returns the page's path.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+from common.config import Config
+from common.errors import HubotError
+from hubot.report import figures, html
+from hubot.report.session import Episode, Session, load
+
+log = logging.getLogger(__name__)
+
+try:  # the imitation-fidelity measure lives with the evaluation tools
+    from evaluation.fidelity import compare_paths
+    FIDELITY_NOTE = ""
+except ImportError as err:
+    compare_paths = None
+    FIDELITY_NOTE = f"no fidelity figure: evaluation.fidelity is not available ({err})"
+
+
+def _r(x: float | None, nd: int = 3) -> float | None:
+    return None if x is None else round(float(x), nd)
+
+
+def _fidelity(s: Session, ep: Episode, image_size: tuple[int, int]) -> tuple[dict | None, str]:
+    if compare_paths is None:
+        return None, FIDELITY_NOTE
+    uv, ut = figures.person_path(s, ep)
+    arm, xyz, rt, _ = figures.robot_path(s, ep)
+    if len(uv) < 3 or len(xyz) < 3:
+        return None, "no fidelity figure: too few samples of the person's or the robot's hand"
+    try:
+        r = compare_paths(uv, ut, xyz, rt, arm, image_size=image_size)
+    except (HubotError, ValueError, ArithmeticError) as err:  # paths it cannot compare (too short, still)
+        return None, f"no fidelity figure for {ep.name}: {err}"
+    return {"gesture": ep.name, "disparity": _r(r.disparity), "timing_error": _r(r.timing_error),
+            "direction_kept": bool(r.direction_kept)}, ""
+
+
+def _trial_rows(s: Session) -> list[dict[str, Any]]:
+    rows = []
+    for e in s.episodes:
+        d = e.detail
+        end_s = lambda t: None if t is None else _r((t - e.t_ns) / 1e9, 2)  # noqa: E731
+        rows.append({"episode": e.index + 1, "gesture": e.name, "result": e.result, "node": e.node,
+                     "status": ("new" if d.get("new") else "known") if e.result == "trial" else
+                     ("known" if e.result == "recognised" else None),
+                     "fitness": d.get("fitness"), "mean_error_mm": d.get("mean_error_mm"),
+                     "evaluations": d.get("evaluations"), "plan_ms": d.get("plan_ms"), "answer": d.get("answer"),
+                     "duration_s": e.duration_s,
+                     "to_result_s": end_s(e.result_t_ns), "to_played_s": end_s(e.played_t_ns)})
+    return rows
+
+
+def _recognition(s: Session, known_before: set[int]) -> list[dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for e in s.episodes:
+        r = out.setdefault(e.name or "?", {"gesture": e.name or "?", "learned": [], "new": [], "known": [],
+                                           "answered": [], "unknown": 0})
+        if e.result == "trial":
+            r["learned"].append(e.node)
+            (r["new"] if e.detail.get("new") else r["known"]).append(e.node)
+        elif e.result == "recognised" and e.played_t_ns is not None:
+            r["answered"].append(e.node)
+        elif e.result == "unknown_gesture":
+            r["unknown"] += 1
+    rows = []
+    for r in out.values():
+        nodes = set(r["learned"]) | set(r["answered"])
+        join = lambda xs: " ".join(str(x) for x in sorted(set(xs))) or "-"  # noqa: E731
+        rows.append({"gesture": r["gesture"], "learned_nodes": join(r["learned"]), "new_nodes": join(r["new"]),
+                     "known_nodes": join(r["known"]), "answered_nodes": join(r["answered"]),
+                     "known_from_earlier_run": "yes" if nodes & known_before else "no", "unknown": r["unknown"]})
+    return sorted(rows, key=lambda r: r["gesture"])
+
+
+def _median(xs: list[float]) -> float | None:
+    xs = [x for x in xs if x is not None]
+    return _r(statistics.median(xs), 2) if xs else None
+
+
+def _kb_trials(cfg: Config, ids: set[int]) -> list[Any]:
+    from hubot import kb as kbtool
+    if not ids or not kbtool.kb_path(cfg).is_file():
+        return []
+    with kbtool.open_existing(cfg) as kb:
+        return [t for t in kb.trials() if t.id in ids]
+
+
+def build_report(mcap_path: str | Path, out_dir: str | Path, cfg: Config, *, known_before: set[int] | None = None,
+                 mode: str = "?", reason: str = "?", gestures: list[str] | None = None) -> Path:
+    """Write the report folder from a recording; returns ``index.html``'s path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    known_before = set(known_before or ())
+    s = load(mcap_path, cfg.zenoh.prefix)
+    image_size = (cfg.sim.camera_width, cfg.sim.camera_height)
+    if mode == "?" and s.behaviours:  # a recording given alone: the mode its motion state reported
+        mode = s.behaviours[0][1]
+    if not gestures:
+        gestures = sorted({e.name for e in s.episodes if e.name})
+    notes, figs, fidelity = [], [], []
+    learned = [e for e in s.episodes if e.result in ("trial", "recognised") and e.played_t_ns is not None]
+    if not s.episodes:
+        notes.append("the robot cut no gesture from the hand stream in this session: nothing to show but the recording")
+    figs.append({"id": "story", "file": figures.timeline(s, out / "story.png"),
+                 "caption": "The story: the behaviour that ran over the session (search, interaction, imitation), "
+                            "with each gesture the robot cut and what it did with it"})
+    if learned:
+        first = next((e for e in learned if e.name and e.name.startswith("circle")), learned[0])
+        figs.append({"id": "fig7", "file": figures.fig7(s, first, out / "fig7.png"),
+                     "caption": f"Fig. 7: {first.name}: key head-camera frames with the detected hand (red) beside "
+                                f"the robot reproducing it, rendered from the sim's joint truth"})
+    figs.append({"id": "fig8", "file": figures.fig8(s, out / "fig8.png"),
+                 "caption": "Fig. 8: the SOM node selected per trial"})
+    shown: set[str] = set()
+    for e in learned:
+        if e.name in shown:
+            continue
+        shown.add(e.name)
+        fid, note = _fidelity(s, e, image_size)
+        if fid:
+            fidelity.append(fid)
+        elif note and note not in notes:
+            notes.append(note)
+        name = f"fig9_{len(shown)}_{(e.name or 'gesture').replace('/', '_')}.png"
+        figs.append({"id": f"fig9_{len(shown)}", "file": figures.fig9_10(s, e, out / name, fid, note),
+                     "caption": f"Figs. 9-10: {e.name}: the person's hand path beside the robot hand's path"})
+    names = {e.detail.get("trial"): e.name for e in s.episodes if e.result == "trial"}
+    trials = _kb_trials(cfg, {t for t in names if t is not None})
+    figs.append({"id": "fig11", "file": figures.fig11(trials, names, out / "fig11.png"),
+                 "caption": "Fig. 11: SSGA-2's best fitness over evaluations for each trial of this session"})
+    try:
+        from hubot.report.video import write_video
+        video = write_video(s, out / "session.mp4")
+    except (OSError, RuntimeError) as err:  # no ffmpeg: the report stands without the video
+        log.warning("no video: %s", err)
+        notes.append(f"no video: {err}")
+        video = {"file": None, "frames": 0, "seconds": 0.0}
+    rows = _trial_rows(s)
+    timings = {"session_s": _r(s.duration_s, 1), "gestures": len(s.episodes),
+               "trials": sum(1 for e in s.episodes if e.result == "trial"),
+               "answers": sum(1 for e in s.episodes if e.result == "recognised" and e.played_t_ns is not None),
+               "plan_ms_median": _median([r["plan_ms"] for r in rows]),
+               "plan_ms_max": max([r["plan_ms"] for r in rows if r["plan_ms"] is not None], default=None),
+               "gesture_end_to_result_s_median": _median([r["to_result_s"] for r in rows]),
+               "gesture_end_to_played_s_median": _median([r["to_played_s"] for r in rows]),
+               "sensing_fps_median": _median(s.sensing_fps), "sim_real_time_factor_median": _median(s.sim_rtf)}
+    summary = {"title": "Hubot demo report", "generated": time.strftime("%Y-%m-%d %H:%M:%S"), "mode": mode,
+               "reason": reason, "gestures": list(gestures or []), "known_before": sorted(known_before),
+               "recording": {"file": Path(mcap_path).name, "messages": sum(s.counts.values()),
+                             "duration_s": _r(s.duration_s, 1), "keys": dict(s.counts)},
+               "behaviour_changes": [{"t_s": _r((t - s.t0_ns) / 1e9, 1), "behaviour": d.get("behaviour"),
+                                      "reason": d.get("reason")} for t, k, d in s.events if k == "behaviour_changed"],
+               "figures": figs, "video": video, "recognition": _recognition(s, known_before), "trials": rows,
+               "timings": timings, "fidelity": fidelity, "notes": notes}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    index = out / "index.html"
+    index.write_text(html.page(summary), encoding="utf-8")
+    return index

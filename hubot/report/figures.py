@@ -1,0 +1,174 @@
+"""The paper's figures from a recorded session, as PNG files (matplotlib, Agg backend)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hubot.report.session import Episode, Session  # noqa: E402
+
+DPI = 96
+
+
+def _save(fig, path: Path) -> str:
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return path.name
+
+
+def person_path(s: Session, ep: Episode) -> tuple[np.ndarray, np.ndarray]:
+    """The glove's pixel path (n, 2) and sim times (n,) over the episode's frames, from the sim's truth."""
+    rows = [(t["glove"]["u"], t["glove"]["v"], t["sim_time_s"]) for t in s.truth_of_frames(*ep.frames)
+            if t.get("glove") and t["glove"].get("visible")]
+    a = np.array(rows, dtype=float).reshape(-1, 3)
+    return a[:, :2], a[:, 2]
+
+
+def robot_path(s: Session, ep: Episode) -> tuple[str, np.ndarray, np.ndarray, list[dict]]:
+    """The arm that moved most while the robot played its answer: (arm, xyz (n, 3) m, sim times, truths).
+
+    The playback approaches the first configuration and returns to the base pose over equal
+    times, so the gesture itself is the middle ``duration_s`` of the played window.
+    """
+    if ep.result_t_ns is None or ep.played_t_ns is None:
+        return "right", np.zeros((0, 3)), np.zeros(0), []
+    mid_ns, half_ns = (ep.result_t_ns + ep.played_t_ns) // 2, int(ep.duration_s * 5e8)
+    truths = s.truth_between(max(ep.result_t_ns, mid_ns - half_ns), min(ep.played_t_ns, mid_ns + half_ns))
+    best = ("right", np.zeros((0, 3)))
+    for arm in ("right", "left"):
+        xyz = np.array([t["end_effectors"][arm] for t in truths if arm in t.get("end_effectors", {})], dtype=float)
+        if len(xyz) and (not len(best[1]) or np.abs(np.diff(xyz, axis=0)).sum() > np.abs(np.diff(best[1], axis=0)).sum()):
+            best = (arm, xyz)
+    times = np.array([t["sim_time_s"] for t in truths], dtype=float)[:len(best[1])]
+    return best[0], best[1], times, truths
+
+
+def fig7(s: Session, ep: Episode, out: Path, n: int = 4) -> str:
+    """Head-camera frames with the detected hand marked, beside the robot reproducing it (outside view)."""
+    frames = [f for f in range(ep.frames[0], ep.frames[1] + 1) if f in s.camera]
+    picks = [frames[int(i)] for i in np.linspace(0, len(frames) - 1, n)] if frames else []
+    _, _, _, truths = robot_path(s, ep)
+    poses = [truths[int(i)] for i in np.linspace(0, len(truths) - 1, n)] if truths else []
+    fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 4.6))
+    for k in range(n):
+        ax = axes[0, k]
+        if k < len(picks):
+            ax.imshow(s.frame_image(picks[k]))
+            h = s.hands.get(picks[k])
+            if h and h.get("found"):
+                ax.add_patch(plt.Circle((h["u"], h["v"]), 6, fill=False, color="red", lw=1.5))
+            ax.set_title(f"frame {picks[k]}", fontsize=8)
+        ax.axis("off")
+        ax = axes[1, k]
+        ax.axis("off")
+    if poses:
+        from hubot.report.robot_view import RobotView  # PyBullet loads only when a robot is drawn
+        with RobotView() as view:
+            for k, t in enumerate(poses):
+                axes[1, k].imshow(view.render(t.get("joints", {})))
+                axes[1, k].set_title(f"robot, t={t['sim_time_s']:.1f} s", fontsize=8)
+    fig.suptitle(f"Fig. 7: the person draws {ep.name} (head camera, detected hand in red); "
+                 f"the robot reproduces it", fontsize=9)
+    return _save(fig, out)
+
+
+def fig8(s: Session, out: Path) -> str:
+    """The SOM node selected at each trial, by gesture (filled: a new node, hollow: a known one)."""
+    eps = [e for e in s.episodes if e.result in ("trial", "recognised")]
+    names = sorted({e.name or "?" for e in eps})
+    colours = {n: plt.cm.tab10(i % 10) for i, n in enumerate(names)}
+    fig, ax = plt.subplots(figsize=(6.4, 3.4))
+    for k, e in enumerate(eps):
+        new = bool(e.detail.get("new"))
+        ax.scatter(k + 1, e.node, s=60, color=colours[e.name or "?"] if new else "none",
+                   edgecolors=colours[e.name or "?"], linewidths=1.8, zorder=3)
+    for n in names:
+        ax.scatter([], [], color=colours[n], label=n)
+    ax.set_xlabel("trial (in this session)")
+    ax.set_ylabel("SOM node")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title("Fig. 8: SOM node per trial (filled = new node, hollow = known)", fontsize=9)
+    return _save(fig, out)
+
+
+def fig9_10(s: Session, ep: Episode, out: Path, fidelity: dict[str, Any] | None, note: str) -> str:
+    """The person's hand path (image) beside the robot hand's path (front view), with the fidelity."""
+    uv, _ = person_path(s, ep)
+    arm, xyz, _, _ = robot_path(s, ep)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(7.6, 3.4))
+    if len(uv):
+        a.plot(uv[:, 0], uv[:, 1], "-", color="tab:blue")
+        a.plot(uv[0, 0], uv[0, 1], "o", color="tab:green", label="start")
+    a.set_xlim(0, 160)
+    a.set_ylim(120, 0)
+    a.set_aspect("equal")
+    a.set_title(f"person: {ep.name} (head camera, px)", fontsize=8)
+    a.legend(fontsize=7)
+    if len(xyz):
+        b.plot(xyz[:, 1], xyz[:, 2], "-", color="tab:orange")
+        b.plot(xyz[0, 1], xyz[0, 2], "o", color="tab:green")
+    b.set_aspect("equal", adjustable="datalim")
+    b.set_xlabel("y (m, robot's left)")
+    b.set_ylabel("z (m)")
+    b.set_title(f"robot's {arm} hand (sim truth, seen from the front)", fontsize=8)
+    text = (f"disparity {fidelity['disparity']:.3f}, timing error {fidelity['timing_error']:.3f}, "
+            f"direction kept: {fidelity['direction_kept']}" if fidelity else note)
+    fig.suptitle(f"Figs. 9-10: {ep.name} (node {ep.node}) - {text}", fontsize=9)
+    return _save(fig, out)
+
+
+def fig11(trials: list[Any], names: dict[int, str], out: Path) -> str:
+    """SSGA-2's best fitness over evaluations, one line per trial of this session."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for t in trials:
+        h = np.asarray(t.fitness_history, dtype=float).reshape(-1, 2)
+        if len(h):
+            ax.plot(h[:, 0], h[:, 1], lw=1.2, label=f"trial {t.id}: {names.get(t.id, '?')} (node {t.node})")
+    ax.set_yscale("log")
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel("best fitness f = f_p + eta f_d (eq. 7)")
+    ax.grid(alpha=0.3, which="both")
+    if trials:
+        ax.legend(fontsize=6, loc="upper right")
+    ax.set_title("Fig. 11: SSGA-2 best fitness per trial", fontsize=9)
+    return _save(fig, out)
+
+
+BEHAVIOURS = ("idle", "search", "interaction", "imitation")
+
+
+def timeline(s: Session, out: Path) -> str:
+    """What ran when: the behaviour over the session, with each gesture the robot cut (named by the sim)."""
+    fig, ax = plt.subplots(figsize=(7.6, 2.8))
+    changes = [((t - s.t0_ns) / 1e9, d.get("behaviour")) for t, k, d in s.events if k == "behaviour_changed"]
+    if s.behaviours and (not changes or (s.behaviours[0][0] - s.t0_ns) / 1e9 < changes[0][0]):
+        changes.insert(0, ((s.behaviours[0][0] - s.t0_ns) / 1e9, s.behaviours[0][2]))  # what ran before the first change
+    levels = {b: i for i, b in enumerate(BEHAVIOURS)}
+    if changes:
+        xs = [c[0] for c in changes] + [s.duration_s]
+        ys = [levels.get(c[1], len(BEHAVIOURS)) for c in changes]
+        ax.step(xs, ys + ys[-1:], where="post", color="tab:purple")
+    names = sorted({e.name or "?" for e in s.episodes})
+    colours = {n: plt.cm.tab10(i % 10) for i, n in enumerate(names)}
+    marks = {"trial": ("imitation", "o"), "recognised": ("interaction", "s"), "unknown_gesture": ("interaction", "x")}
+    for e in s.episodes:
+        row, marker = marks.get(e.result or "", ("interaction", "."))
+        ax.scatter((e.t_ns - s.t0_ns) / 1e9, levels[row] + 0.18, marker=marker, s=28, color=colours[e.name or "?"],
+                   zorder=3)
+    for n in names:
+        ax.scatter([], [], color=colours[n], marker="o", label=n)
+    if names:
+        ax.legend(fontsize=6, loc="lower right", ncol=min(4, len(names)))
+    ax.set_yticks(range(len(BEHAVIOURS)), BEHAVIOURS)
+    ax.set_ylim(-0.5, len(BEHAVIOURS) - 0.4)
+    ax.set_xlim(0, max(s.duration_s, 1.0))
+    ax.set_xlabel("time in the session (s)")
+    ax.set_title("The story: behaviour over time; each gesture (sim's name): o learned, square recognised, "
+                 "x not known", fontsize=9)
+    return _save(fig, out)

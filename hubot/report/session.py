@@ -1,0 +1,127 @@
+"""A recorded session read back for the report: events, truth, hand samples, camera frames, episodes.
+
+An *episode* is one gesture the motion process cut from the hand stream: its camera frames,
+the sim's name for it (the gesture the person was drawing on most of those frames), what
+the robot made of it (trial or recognition) and when the robot's arm played its answer.
+"""
+from __future__ import annotations
+
+import collections
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hubot import mcap_io
+
+RESULT_EVENTS = ("trial", "recognised", "unknown_gesture", "trial_failed", "answer_failed")
+PLAYED_EVENTS = ("reproduced", "answered")
+
+
+@dataclass
+class Episode:
+    """One gesture and the robot's response to it."""
+
+    index: int
+    frames: tuple[int, int]
+    t_ns: int                      # when the motion process announced the gesture
+    behaviour: str
+    duration_s: float
+    name: str | None = None        # the sim's truth
+    result: str | None = None      # trial, recognised, unknown_gesture, ...
+    detail: dict[str, Any] = field(default_factory=dict)
+    result_t_ns: int | None = None
+    played_t_ns: int | None = None
+
+    @property
+    def node(self) -> int | None:
+        return self.detail.get("node", self.detail.get("nearest_node"))
+
+
+@dataclass
+class Session:
+    """Everything the report needs from one recording."""
+
+    path: Path
+    prefix: str
+    events: list[tuple[int, str, dict]] = field(default_factory=list)
+    truth: list[tuple[int, dict]] = field(default_factory=list)           # (log time ns, SimTruth dict)
+    hands: dict[int, dict] = field(default_factory=dict)                  # frame -> HandSample dict
+    camera: dict[int, bytes] = field(default_factory=dict)                # frame -> recorded CompressedImage JSON
+    behaviours: list[tuple[int, str, str]] = field(default_factory=list)  # (t ns, mode, behaviour)
+    sensing_fps: list[float] = field(default_factory=list)
+    sim_rtf: list[float] = field(default_factory=list)
+    counts: collections.Counter = field(default_factory=collections.Counter)
+    episodes: list[Episode] = field(default_factory=list)
+    t0_ns: int = 0
+    t1_ns: int = 0
+
+    @property
+    def duration_s(self) -> float:
+        return (self.t1_ns - self.t0_ns) / 1e9
+
+    def frame_image(self, frame: int) -> np.ndarray | None:
+        data = self.camera.get(frame)
+        return None if data is None else mcap_io.decode_camera(data).image
+
+    def truth_between(self, t0_ns: int, t1_ns: int) -> list[dict]:
+        return [t for ts, t in self.truth if t0_ns <= ts <= t1_ns]
+
+    def truth_of_frames(self, first: int, last: int) -> list[dict]:
+        return [t for _, t in self.truth if first <= t.get("frame", -1) <= last]
+
+
+def load(path: str | Path, prefix: str = "hubot") -> Session:
+    """Read a recording (RecordingError on a bad file) and cut it into episodes."""
+    s = Session(Path(path), prefix)
+    for msg in mcap_io.read(path):
+        suffix = mcap_io.suffix_of(msg.topic, prefix)
+        s.counts[suffix] += 1
+        s.t0_ns = msg.log_time_ns if not s.t0_ns else min(s.t0_ns, msg.log_time_ns)
+        s.t1_ns = max(s.t1_ns, msg.log_time_ns)
+        if msg.kind == "camera" and suffix == "sim/camera":
+            frame = json.loads(msg.data).get("hubot_frame")
+            if frame is not None:
+                s.camera[int(frame)] = msg.data
+            continue
+        if msg.kind != "json":
+            continue
+        d = msg.json()
+        if suffix == "motion/events":
+            s.events.append((msg.log_time_ns, d.get("type", "?"), d.get("detail", {})))
+        elif suffix == "sim/truth":
+            s.truth.append((msg.log_time_ns, d))
+        elif suffix == "sensing/hand":
+            s.hands[int(d.get("frame", -1))] = d
+        elif suffix == "motion/state":
+            s.behaviours.append((msg.log_time_ns, d.get("mode", "?"), d.get("behaviour", "?")))
+        elif suffix == "sensing/state" and d.get("fps"):
+            s.sensing_fps.append(float(d["fps"]))
+        elif suffix == "sim/state" and d.get("real_time_factor"):
+            s.sim_rtf.append(float(d["real_time_factor"]))
+    s.episodes = episodes(s)
+    return s
+
+
+def _name_of(s: Session, gesture_at: dict[int, str], first: int, last: int) -> str | None:
+    names = collections.Counter(gesture_at[f] for f in range(first, last + 1) if f in gesture_at)
+    return names.most_common(1)[0][0] if names else None
+
+
+def episodes(s: Session) -> list[Episode]:
+    """Pair each ``gesture`` event with the result and the played event that follow it."""
+    gesture_at = {t["frame"]: t["gesture"]["name"] for _, t in s.truth
+                  if t.get("frame", -1) >= 0 and t.get("gesture") and t["gesture"].get("name")}
+    out: list[Episode] = []
+    for t_ns, kind, d in s.events:
+        if kind == "gesture":
+            first, last = (d.get("frames") or [0, 0])[:2]
+            out.append(Episode(len(out), (int(first), int(last)), t_ns, d.get("behaviour", "?"),
+                               float(d.get("duration_s", 0.0)), _name_of(s, gesture_at, int(first), int(last))))
+        elif out and kind in RESULT_EVENTS and out[-1].result is None:
+            out[-1].result, out[-1].detail, out[-1].result_t_ns = kind, dict(d), t_ns
+        elif out and kind in PLAYED_EVENTS and out[-1].played_t_ns is None and out[-1].result is not None:
+            out[-1].played_t_ns = t_ns
+    return out

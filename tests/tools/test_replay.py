@@ -1,0 +1,89 @@
+"""Record -> replay equivalence: the recorded camera, replayed into a live sensing and motion process
+(with only a servo bank for the arms, no simulated world), gives the same gesture -> node mapping."""
+from __future__ import annotations
+
+import collections
+import json
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from common.config import load_config
+from common.keys import KeySpace
+from common.zenoh_session import open_session
+from demo_runs import GESTURES
+from helpers import REPO, Proc, free_port, stack_flags, wait_for
+from hubot import mcap_io
+from hubot.demo import seed_overrides
+
+pytestmark = pytest.mark.slow
+
+
+def _names_by_frame(recording) -> dict[int, str]:
+    """The sim's truth in the recording: which gesture the person drew at each camera frame."""
+    out = {}
+    for m in mcap_io.read(recording):
+        if m.topic.endswith("/sim/truth"):
+            t = m.json()
+            if t.get("frame", -1) >= 0 and t.get("gesture"):
+                out[t["frame"]] = t["gesture"]["name"]
+    return out
+
+
+def _mapping(events: list[dict], names: dict[int, str]) -> list[tuple[str, int]]:
+    """(gesture name, node) per trial, the gesture named by the frames of the gesture event before it."""
+    out, shown = [], None
+    for e in events:
+        if e["type"] == "gesture":
+            first, last = e["detail"]["frames"]
+            c = collections.Counter(names[f] for f in range(first, last + 1) if f in names)
+            shown = c.most_common(1)[0][0] if c else None
+        elif e["type"] == "trial":
+            out.append((shown, e["detail"]["node"]))
+    return out
+
+
+def test_a_replayed_session_gives_the_same_recognition(first_demo, tmp_path):
+    names = _names_by_frame(first_demo.recording)
+    live = [(m.topic, m.json()) for m in mcap_io.read(first_demo.recording) if m.topic.endswith("/motion/events")]
+    live_map = _mapping([e for _, e in live], names)
+    assert {g for g, _ in live_map} == set(GESTURES)
+    zport, bport = free_port(), free_port()
+    flags = stack_flags(zport, bport, tmp_path / "data") + [x for o in seed_overrides(3) for x in ("--set", o)]
+    cfg = load_config(overrides=[f'zenoh.entry="tcp/127.0.0.1:{zport}"'], environ={})
+    keys = KeySpace(cfg.zenoh.prefix)
+    procs: list[Proc] = []
+    session = open_session(cfg.zenoh)
+    events: list[dict] = []
+    lock = threading.Lock()
+
+    def on_event(sample):
+        with lock:
+            events.append(json.loads(sample.payload.to_bytes()))
+    sub = session.declare_subscriber(keys.motion_events, on_event)
+    try:
+        procs.append(Proc("canbus", ["-m", "common.can.bridge", *flags]))
+        procs[-1].wait_line("serving", 30)
+        procs.append(Proc("motion", ["-m", "motion_cpu.main", *flags, "--mode", "imitation"]))
+        procs[-1].wait_line("hubot-motion: up", 30)
+        # Only the servo bank: no camera, no person; the camera frames come from the recording.
+        procs.append(Proc("sim", ["-m", "sim.main", *flags, "--no-camera", "--set", "sim.person_enabled=false"]))
+        procs[-1].wait_line("hubot-sim: up", 60)
+        procs.append(Proc("sensing", ["-m", "sensing_cpu.main", *flags]))
+        procs[-1].wait_line("hubot-sensing: up", 60)
+        replay = subprocess.run([sys.executable, "-m", "hubot.cli", "replay", str(first_demo.recording),
+                                 "--keys", "sim/camera", "--connect", f"tcp/127.0.0.1:{zport}"],
+                                capture_output=True, text=True, timeout=180, cwd=REPO, stdin=subprocess.DEVNULL)
+        assert replay.returncode == 0, replay.stderr
+        wait_for(lambda: sum(e["type"] == "trial" for e in list(events)) >= len(live_map), 60,
+                 "as many trials as the live session had")
+        with lock:
+            replayed_map = _mapping(list(events), names)
+    finally:
+        sub.undeclare()
+        session.close()
+        for p in reversed(procs):
+            p.interrupt()
+    assert replayed_map[:len(live_map)] == live_map
