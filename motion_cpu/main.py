@@ -16,7 +16,7 @@ from pathlib import Path
 import zenoh
 
 from common.cli.flags import add_common_flags
-from common.cli.process import load_or_die, run_process
+from common.cli.process import beat, load_or_die, run_process
 from common.config import Config
 from common.can.bus import open_bus
 from common.joints import JOINTS
@@ -45,6 +45,8 @@ log = logging.getLogger("hubot.motion")
 
 #: The command thread must get the interpreter quickly even while Zenoh callbacks run.
 SWITCH_INTERVAL_S = 0.001
+#: The command thread counts as stuck (the watchdog goes unfed) after this long without a cycle.
+WATCHDOG_STALL_S = 0.5
 
 
 class Motion:
@@ -165,6 +167,7 @@ class Motion:
                                "answered": behaviours[BehaviourName.INTERACTION.value].get("answered", 0)},
                            coordination=summary | {"search": behaviours[BehaviourName.SEARCH.value],
                                                    "interaction": behaviours[BehaviourName.INTERACTION.value]},
+                           wheels=self.driver.wheels_report(time.monotonic()), bus=self.driver.bus_report(),
                            stamp=time.time())
 
     def _on_state_query(self, query: zenoh.Query) -> None:
@@ -173,13 +176,31 @@ class Motion:
     def publish_state(self) -> None:
         self.state_pub.put(self.state().encode())
 
+    def _watch_safe_hold(self, now_s: float) -> None:
+        """Mirror the driver's safe hold into the coordinator; end it after a quiet spell with no new evidence."""
+        evidence = sum(self.driver.foreign_frames.values()) + self.driver.forged_states
+        if evidence != self._evidence:
+            self._evidence, self._evidence_s = evidence, now_s
+        if self.driver.safe_hold and now_s - self._evidence_s >= self.cfg.behaviour.safe_hold_quiet_s:
+            self.driver.clear_safe_hold()
+            self.emit("safe_hold_cleared", quiet_s=round(now_s - self._evidence_s, 1), evidence=evidence)
+        self.coordinator.set_hold("safe_hold", self.driver.safe_hold, f"servo driver safe hold ({self.driver.hold_reason})")
+
+    def _healthy(self, now_s: float) -> bool:
+        """The command thread is alive and cycling (the process's watchdog is fed only then)."""
+        last = self.driver.last_cycle_s
+        return self.driver.running and last is not None and now_s - last < WATCHDOG_STALL_S
+
     def run(self) -> None:
-        next_state = time.monotonic()
+        now = time.monotonic()
+        next_state = now
+        self._evidence, self._evidence_s = -1, now
         while not self.stop.wait(0.05):
-            self.coordinator.set_hold("safe_hold", bool(getattr(self.driver, "safe_hold", False)),
-                                      "servo driver safe hold")
-            if time.monotonic() >= next_state:
-                next_state += self.cfg.motion.state_period_s
+            now = time.monotonic()
+            beat(healthy=self._healthy(now))
+            self._watch_safe_hold(now)
+            if now >= next_state:
+                next_state = max(next_state + self.cfg.motion.state_period_s, now)
                 self.publish_state()
         self.emit("stopping")
 

@@ -103,5 +103,6 @@ def stack_flags(zenoh_port: int, bridge_port: int, data_dir: Path | None = None)
     flags = ["--connect", f"tcp/127.0.0.1:{zenoh_port}", "--can-interface", "remote",
              "--can-channel", f"ws://127.0.0.1:{bridge_port}/", "--set", f"can.bridge_port={bridge_port}"]
     if data_dir is not None:
-        flags += ["--set", f'motion.data_dir="{data_dir}"']
+        # The stack's own bridge token, so stacks running side by side never share (or remove) one.
+        flags += ["--set", f'motion.data_dir="{data_dir}"', "--set", f'can.bridge_token_file="{data_dir}/canbus.token"']
     return flags

@@ -19,11 +19,14 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+from common.config.behaviour import BehaviourConfig
 from common.config.learning import FsnnConfig, SegmentationConfig, SomConfig, Ssga2Config
 from common.config.motion import MotionConfig
+from common.config.search import SearchConfig
 from common.config.network import CanConfig, ZenohConfig
 from common.config.perception import SensingConfig, Ssga1Config
 from common.config.sim import SimConfig
+from common.config.supervise import SuperviseConfig
 from common.errors import ConfigError
 
 ENV_PREFIX = "HUBOT_"
@@ -40,10 +43,13 @@ class Config:
     sensing: SensingConfig = field(default_factory=SensingConfig)
     ssga1: Ssga1Config = field(default_factory=Ssga1Config)
     motion: MotionConfig = field(default_factory=MotionConfig)
+    search: SearchConfig = field(default_factory=SearchConfig)
+    behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
     segmentation: SegmentationConfig = field(default_factory=SegmentationConfig)
     fsnn: FsnnConfig = field(default_factory=FsnnConfig)
     som: SomConfig = field(default_factory=SomConfig)
     ssga2: Ssga2Config = field(default_factory=Ssga2Config)
+    supervise: SuperviseConfig = field(default_factory=SuperviseConfig)
 
 
 SECTIONS: dict[str, type] = {f.name: f.default_factory().__class__ for f in dataclasses.fields(Config)}  # type: ignore[misc]

@@ -19,6 +19,9 @@ class BehaviourConfig:
     person_lost_s: float = 3.0
     #: After an e-stop release (or a safe hold ends) the servos hold this long, then the mode's behaviour restarts (s).
     resume_after_s: float = 1.0
+    #: A safe hold (foreign or forged CAN frames) ends once no such frame has been seen for this long (s);
+    #: each new one starts the wait again, so an attack keeps the robot holding while it lasts.
+    safe_hold_quiet_s: float = 3.0
     #: How a known gesture is answered: always one of other_arm, same_phase, different_phase,
     #: combination; or in_turn (cycle through them), by_node (node number picks), random (seeded).
     answer_policy: str = "in_turn"
@@ -32,6 +35,7 @@ class BehaviourConfig:
         f.number(s, "tick_rate_hz", self.tick_rate_hz, lo=1.0, hi=200.0)
         f.number(s, "person_lost_s", self.person_lost_s, lo=0.1, hi=600.0)
         f.number(s, "resume_after_s", self.resume_after_s, lo=0.0, hi=60.0)
+        f.number(s, "safe_hold_quiet_s", self.safe_hold_quiet_s, lo=0.5, hi=3600.0)
         f.choice(s, "answer_policy", self.answer_policy, ANSWER_POLICIES)
         f.number(s, "phase_offset_fraction", self.phase_offset_fraction, lo=0.0, hi=1.0)
         f.number(s, "seed", self.seed, lo=0, integer=True)

@@ -21,6 +21,10 @@ def _word(payload: bytes | str, allowed: tuple[str, ...], what: str) -> str:
             payload = bytes(payload).decode("utf-8")
         except UnicodeDecodeError:
             raise MessageError(f"{what}: payload is not UTF-8 text") from None
+    elif not isinstance(payload, str):
+        raise MessageError(f"{what}: payload must be bytes or text, got {type(payload).__name__}")
+    elif len(payload) > 64:
+        raise MessageError(f"{what}: payload of {len(payload)} characters is not a single word")
     word = payload.strip().strip('"').strip().lower()
     if word not in allowed:
         raise MessageError(f"{what}: {payload!r} is not one of {', '.join(allowed)}")
@@ -63,6 +67,12 @@ class MotionState(JsonMessage):
     rejected_frames: int = 0
     #: Imitative learning: trials, nodes used, gestures seen and skipped, the last trial.
     learning: dict[str, Any] = field(default_factory=dict)
+    #: The behaviour coordinator: why this behaviour runs, holds, channel owners, search and interaction.
+    coordination: dict[str, Any] = field(default_factory=dict)
+    #: The two wheels, like ``joints`` (velocities in rad/s).
+    wheels: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: The CAN side: controller session, foreign and forged frames, safe hold, refused targets.
+    bus: dict[str, Any] = field(default_factory=dict)
     stamp: float = 0.0
 
     def validate(self) -> None:

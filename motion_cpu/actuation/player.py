@@ -21,6 +21,9 @@ MIN_APPROACH_S = 0.5
 APPROACH_SPEED_SHARE = 0.5
 #: The last configuration is held this long before the arm is freed.
 HOLD_END_S = 0.3
+#: A clip is slowed down until it asks at most this share of any joint's speed and acceleration limit,
+#: so the trajectory generator can follow it closely (past the limits it would cut corners).
+LIMIT_SHARE = 0.8
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,25 @@ class Clip:
         """The arm's 4 joint positions ``t_s`` after the clip's start (held at both ends)."""
         return np.array([np.interp(t_s, self.times_s, self.trajectory_rad[:, k]) for k in range(4)])
 
+    def slowdown_for_limits(self, share: float = LIMIT_SHARE) -> float:
+        """How much slower the clip must play for each joint to stay within ``share`` of its speed and
+        acceleration limits (1.0: it fits as it is). Playing it uniformly slower keeps its shape and
+        the shape of its speed profile; only the tempo changes."""
+        dt = np.diff(self.times_s)
+        joints = [BY_NAME[n] for n in ARM_JOINTS[self.arm]]
+        vmax = np.array([j.max_velocity_rad_s for j in joints]) * share
+        amax = np.array([j.max_acceleration_rad_s2 for j in joints]) * share
+        v = np.diff(self.trajectory_rad, axis=0) / dt[:, None]
+        factor = float(np.max(np.abs(v) / vmax))
+        if len(v) > 1:
+            a = np.diff(v, axis=0) / ((dt[1:] + dt[:-1]) / 2)[:, None]
+            factor = max(factor, float(np.sqrt(np.max(np.abs(a) / amax))))  # a scales with 1/s^2
+        return max(1.0, factor)
+
+    def slowed(self, factor: float) -> "Clip":
+        """The same clip played ``factor`` times slower."""
+        return self if factor == 1.0 else Clip(self.arm, self.trajectory_rad, self.times_s * factor)
+
     def on_other_arm(self) -> "Clip":
         """The same motion mirrored through the body's sagittal plane onto the other arm."""
         from motion_cpu.planning.kinematics import mirror_to_other_arm
@@ -90,15 +112,26 @@ class Player:
         self.arbiter, self._measured = arbiter, measured
         self._lock = threading.Lock()
         self._ends: dict[str, tuple[str, float]] = {}  # arm -> (owner, end time)
+        #: How long the last ``play`` spent approaching the clips' first configurations (s).
+        self.last_approach_s = 0.0
+        #: How much slower than demonstrated the last ``play`` runs to stay within the joint limits.
+        self.last_slowdown = 1.0
 
     def play(self, owner: str, clips: list[tuple[Clip, float]], now_s: float) -> float:
         """Play each (clip, delay_s) on its arm; returns when the last one ends (monotonic s)."""
         measured = self._measured()
+        # Slow the whole set alike where a clip asks too much of a joint, so phases stay as planned.
+        slowdown = max(c.slowdown_for_limits() for c, _ in clips)
+        clips = [(c.slowed(slowdown), d * slowdown) for c, d in clips]
+        self.last_slowdown = slowdown
+        # One approach for all, so clips without a delay start together (same phase).
+        approach_s = max(approach_time_s(measured, dict(zip(ARM_JOINTS[c.arm], c.trajectory_rad[0])))
+                         for c, _ in clips)
+        self.last_approach_s = approach_s
         end_all = now_s
         for clip, delay_s in clips:
             joints = ARM_JOINTS[clip.arm]
-            first = dict(zip(joints, clip.trajectory_rad[0]))
-            t_start = now_s + approach_time_s(measured, first) + max(delay_s, 0.0)
+            t_start = now_s + approach_s + max(delay_s, 0.0)
             t_end = t_start + clip.duration_s + HOLD_END_S
             self.arbiter.claim(owner, ARM_CHANNEL[clip.arm], self._request(clip, joints, t_start))
             with self._lock:

@@ -4,7 +4,8 @@ e-stop, safe holds and lost peers, and the ``auto`` policy (docs/behaviour.md).
 A small explicit state machine. What runs is, in order of precedence:
 1. ``idle`` (hold the measured pose) while the e-stop is latched or the servo driver is in a
    safe hold, and for ``behaviour.resume_after_s`` after either ends;
-2. ``search`` while a peer the behaviours need (sensing) is gone;
+2. ``search`` while a peer the behaviours need (sensing) is gone, until it returns or the
+   operator puts a mode;
 3. the behaviour the mode pins (search, interaction, imitation); under ``auto``, the one the
    auto policy reached: search -> (person centred) interaction -> (novel gesture) imitation ->
    (trial done) interaction; (person lost) -> search.
@@ -74,6 +75,8 @@ class Coordinator:
         self._holds: dict[str, str] = {}   # hold name -> reason (estop, safe_hold)
         self._resume_at: float | None = None
         self._peers_missing: set[str] = set()  # only a loss counts: a stack may run without sensing
+        #: A lost peer sends the robot to search until it returns or the operator puts a mode.
+        self._fallback = False
         self._running: Behaviour = self.behaviours[BehaviourName.IDLE]
         self.reason = "starting"
         self.changes = 0
@@ -94,7 +97,7 @@ class Coordinator:
             if now_s < self._resume_at:
                 return BehaviourName.IDLE, "holding before resuming"
             self._resume_at = None
-        if self._peers_missing:
+        if self._peers_missing and self._fallback:
             return BehaviourName.SEARCH, f"{', '.join(sorted(self._peers_missing))} not available"
         if self.mode is not Mode.AUTO:
             return BehaviourName(self.mode.value), f"mode {self.mode.value}"
@@ -127,6 +130,7 @@ class Coordinator:
             if self.mode is Mode.AUTO and previous is not Mode.AUTO:
                 self._auto = BehaviourName.SEARCH
             self._resume_at = None  # a put restarts a behaviour at once after a release
+            self._fallback = False  # the operator knows best: a put overrides a lost peer's fallback
             self._settle(now, f"mode {self.mode.value} put by the operator")
             return previous, self._running.name
 
@@ -148,9 +152,11 @@ class Coordinator:
         with self._lock:
             if up:
                 self._peers_missing.discard(process)
+                self._fallback = bool(self._peers_missing) and self._fallback
                 reason = f"{process} back"
             else:
                 self._peers_missing.add(process)
+                self._fallback = True
                 self._auto = BehaviourName.SEARCH
                 reason = f"{process} lost"
             self._settle(now, reason if self._desired(now)[0] != self._running.name else None)
@@ -175,7 +181,7 @@ class Coordinator:
             suggestion = self._running.tick(now)
             if suggestion is None or self.mode is not Mode.AUTO:
                 return
-            if self._holds or self._resume_at is not None or self._peers_missing:
+            if self._holds or self._resume_at is not None or (self._peers_missing and self._fallback):
                 return
             self._auto = suggestion.behaviour
             self._switch(suggestion.behaviour, suggestion.reason, now, suggestion.payload)

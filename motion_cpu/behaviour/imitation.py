@@ -23,6 +23,7 @@ from motion_cpu.behaviour.base import BehaviourContext, Suggestion
 from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.segmentation import Gesture
+from motion_cpu.behaviour.steady_head import SteadyHead
 
 OWNER = BehaviourName.IMITATION.value
 
@@ -37,13 +38,14 @@ class ImitationBehaviour:
         self.ctx, self.worker, self.head, self.arm, self.cfg = ctx, worker, head, arm, cfg
         self._lock = threading.Lock()
         self._pending: Suggestion | None = None
+        self._head = SteadyHead(head.request, lambda: worker.segmenter.active or worker.busy)
         self.last_trial: dict[str, Any] | None = None
         self.reproduced = 0
 
     def enter(self, now_s: float, payload: Any = None) -> None:
         with self._lock:
             self._pending = None
-        self.ctx.arbiter.claim(OWNER, Channel.HEAD, self.head.request)
+        self.ctx.arbiter.claim(OWNER, Channel.HEAD, self._head)
         if isinstance(payload, Gesture):  # the novel gesture interaction handed over
             self.worker.submit(payload, "trial", self._trial)
 
@@ -87,7 +89,9 @@ class ImitationBehaviour:
             end_s = self.worker.player.play(OWNER, [(clip, 0.0)], self.ctx.clock())
             if self.worker.wait_played(end_s, alive):
                 self.reproduced += 1
-                self.ctx.emit("reproduced", trial=result.trial_id, node=result.node, duration_s=round(clip.duration_s, 3))
+                self.ctx.emit("reproduced", trial=result.trial_id, node=result.node,
+                               duration_s=round(clip.duration_s * self.worker.player.last_slowdown, 3),
+                               slowdown=round(self.worker.player.last_slowdown, 3))
         with self._lock:
             self._pending = Suggestion(BehaviourName.INTERACTION,
                                        f"trial {result.trial_id} learned node {result.node}")

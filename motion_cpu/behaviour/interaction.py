@@ -19,6 +19,7 @@ from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.reproduction import ReproductionPolicy
 from motion_cpu.behaviour.segmentation import Gesture
+from motion_cpu.behaviour.steady_head import SteadyHead
 
 OWNER = BehaviourName.INTERACTION.value
 
@@ -33,6 +34,7 @@ class InteractionBehaviour:
         self.ctx, self.worker, self.head, self.policy, self.cfg = ctx, worker, head, policy, cfg
         self._lock = threading.Lock()
         self._pending: Suggestion | None = None
+        self._head = SteadyHead(head.request, lambda: worker.segmenter.active or worker.busy)
         self.answered = 0
         self.unknown = 0
         self.last_answer: dict[str, Any] | None = None
@@ -40,7 +42,7 @@ class InteractionBehaviour:
     def enter(self, now_s: float, payload: Any = None) -> None:
         with self._lock:
             self._pending = None
-        self.ctx.arbiter.claim(OWNER, Channel.HEAD, self.head.request)
+        self.ctx.arbiter.claim(OWNER, Channel.HEAD, self._head)
 
     def exit(self, now_s: float) -> None:
         self.worker.cancel()
@@ -83,8 +85,10 @@ class InteractionBehaviour:
             return
         end_s = self.worker.player.play(OWNER, clips, self.ctx.clock())
         self.last_answer = {"node": match.node, "answer": answer,
-                            "arms": [c.arm for c, _ in clips], "delays_s": [round(d, 3) for _, d in clips],
-                            "duration_s": round(clip.duration_s, 3)}
+                            "arms": [c.arm for c, _ in clips], "delays_s": [round(d * self.worker.player.last_slowdown, 3) for _, d in clips],
+                            "duration_s": round(clip.duration_s * self.worker.player.last_slowdown, 3),
+                            "slowdown": round(self.worker.player.last_slowdown, 3),
+                            "approach_s": round(self.worker.player.last_approach_s, 3)}
         self.ctx.emit("answering", **self.last_answer)
         if self.worker.wait_played(end_s, alive):
             self.answered += 1

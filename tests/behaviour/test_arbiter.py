@@ -44,3 +44,16 @@ def test_a_failing_request_releases_its_channel_and_the_rest_continue():
     out = arb(0.0)
     assert out["r_elbow"] == 1.5 and out["head_pan"] == NEUTRAL_POSE_RAD["head_pan"]
     assert arb.owner(Channel.HEAD) is None and arb.request_errors == 1
+
+
+def test_the_head_holds_still_while_a_gesture_is_cut_and_follows_between():
+    from motion_cpu.behaviour.steady_head import SteadyHead
+    target = {"head_pan": 0.1}
+    busy = [False]
+    head = SteadyHead(lambda _t: dict(target), lambda: busy[0])
+    assert head(0.0) == {"head_pan": 0.1}
+    busy[0] = True
+    target["head_pan"] = 0.5
+    assert head(0.1) == {"head_pan": 0.1}  # frozen while the person draws
+    busy[0] = False
+    assert head(0.2) == {"head_pan": 0.5}

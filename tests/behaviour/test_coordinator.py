@@ -133,3 +133,13 @@ def test_peers_other_than_sensing_change_nothing(rig):
     coord.request_mode(Mode.INTERACTION)
     coord.peer("sim", False)
     assert coord.behaviour is I
+
+
+def test_a_mode_put_after_sensing_is_lost_overrides_the_fallback(rig):
+    coord, b, clock, events, _ = rig
+    coord.peer("sensing", False)
+    assert coord.behaviour is S
+    coord.request_mode(Mode.INTERACTION)
+    assert coord.behaviour is I  # the operator's put wins over the fallback it came after
+    coord.peer("sensing", True)
+    assert coord.behaviour is I

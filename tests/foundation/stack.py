@@ -19,8 +19,9 @@ from helpers import Proc, free_port, stack_flags, wait_for
 class BusMonitor:
     """A CAN client on the bridge recording every frame with its arrival time."""
 
-    def __init__(self, url: str) -> None:
-        self.bus = can.Bus(interface="remote", channel=url)
+    def __init__(self, url: str, token_file: str) -> None:
+        from common.can.remote import TokenRemoteBus, read_token
+        self.bus = TokenRemoteBus(url, read_token(token_file))  # the bridge's token
         self.frames: list[tuple[float, can.Message]] = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -73,7 +74,8 @@ class Stack:
                 self.procs["sensing"] = Proc("sensing", ["-m", "sensing_cpu.main", *self.flags])
                 self.procs["sensing"].wait_line("hubot-sensing: up", 60)
             self.session = open_session(self.cfg.zenoh)
-            self.monitor = BusMonitor(f"ws://127.0.0.1:{self.bridge_port}/")
+            token_file = str(tmp / "canbus.token")
+            self.monitor = BusMonitor(f"ws://127.0.0.1:{self.bridge_port}/", token_file)
             wait_for(lambda: self.state("sim") is not None, 30, "the sim state queryable")
         except BaseException:
             self.close()

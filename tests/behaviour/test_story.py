@@ -1,0 +1,94 @@
+"""The paper's story in real processes with no operator (sim, sensing, motion, CAN bridge, mode auto):
+the person starts out of view; the robot finds them, centres them, learns two novel gestures by
+imitation, and answers a repeated one on both arms. Asserted from Zenoh events and sim truth."""
+from __future__ import annotations
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from foundation.stack import Stack
+from helpers import wait_for
+
+pytestmark = pytest.mark.slow
+#: A seeded entry whose spot lies outside the head camera's view at pan 0 (bearing beyond 30 deg).
+SCENE = ["--set", "sim.person_seeded_path=true", "--set", "sim.person_bearing_range_deg=[38.0, 48.0]",
+         "--set", "sim.person_enter_s=5.0", "--set", 'sim.gestures=["circle_cw", "up_down"]',
+         "--set", "sim.gesture_repetitions=1", "--set", "sim.pause_s=2.5",
+         "--set", 'behaviour.answer_policy="same_phase"']
+
+
+class Story:
+    """Events in order and the sim's truth (person in the image, hands) as they arrive."""
+
+    def __init__(self, stack) -> None:
+        self.events: list[dict] = []
+        self.truth: list[dict] = []
+        self.lock = threading.Lock()
+        self.subs = [stack.session.declare_subscriber(stack.keys.motion_events, self._event),
+                     stack.session.declare_subscriber(stack.keys.sim_truth, self._truth)]
+
+    def _event(self, sample) -> None:
+        with self.lock:
+            self.events.append(json.loads(sample.payload.to_bytes()) | {"_truth_index": len(self.truth)})
+
+    def _truth(self, sample) -> None:
+        with self.lock:
+            self.truth.append(json.loads(sample.payload.to_bytes()))
+
+    def of(self, kind: str) -> list[dict]:
+        with self.lock:
+            return [e for e in self.events if e["type"] == kind]
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()
+
+
+def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp_path):
+    stack = Stack(tmp_path, camera=True, extra=SCENE)
+    story = Story(stack)
+    try:
+        changed = wait_for(lambda: next((e for e in story.of("behaviour_changed")
+                                         if e["detail"]["behaviour"] == "interaction"), None), 90,
+                           "search to hand over to interaction", step_s=0.2)
+        trials = wait_for(lambda: (t := [e for e in story.of("trial") if e["detail"]["new"]]) and
+                          len({e["detail"]["node"] for e in t}) >= 2 and t, 240, "two novel gestures learned",
+                          step_s=0.5)
+        answer = wait_for(lambda: next((e for e in story.of("answering")
+                                        if sorted(e["detail"]["arms"]) == ["left", "right"]), None), 240,
+                          "a repeated gesture answered on both arms", step_s=0.5)
+        wait_for(lambda: any(e["detail"]["node"] == answer["detail"]["node"] for e in story.of("answered")), 60,
+                 "the answer played to its end", step_s=0.2)
+        with story.lock:
+            truth = list(story.truth)
+            events = list(story.events)
+    finally:
+        story.close()
+        codes = stack.close()
+    assert all(c == 0 for c in codes.values()), codes
+    # The person entered outside the view: no pixel of them in the frames of their first second.
+    present = [t for t in truth if t.get("person") and t["person"].get("state") not in (None, "absent")]
+    entry_s = present[0]["sim_time_s"]
+    early = [t for t in present if t["sim_time_s"] < entry_s + 1.0]
+    assert early and all(t["person"].get("centroid_px") is None for t in early), "the person entered in view"
+    # Search found and centred them before interaction began (sim truth at that moment).
+    at = [t for t in truth[changed["_truth_index"] - 15:changed["_truth_index"] + 1]
+          if t.get("person") and t["person"].get("centroid_px")]
+    assert at, "no view of the person when search handed over"
+    u, v = np.median([t["person"]["centroid_px"] for t in at], axis=0)
+    assert abs(u - 80) <= 16, (u, v)
+    assert "centred" in changed["detail"]["reason"]
+    # Both novel gestures went through imitation under auto, each entered from interaction.
+    kinds = [(e["type"], e["detail"].get("behaviour")) for e in events if e["type"] in ("behaviour_changed", "trial")]
+    assert ("behaviour_changed", "imitation") in kinds
+    assert all(e["detail"]["mode"] == "auto" for e in events if e["type"] == "behaviour_changed")
+    # The answer moved both hands (sim truth while it played).
+    start = answer["_truth_index"]
+    hands = truth[start:start + 150]
+    right = np.array([t["end_effectors"]["right"] for t in hands])
+    left = np.array([t["end_effectors"]["left"] for t in hands])
+    assert np.ptp(right[:, 2]) > 0.03 and np.ptp(left[:, 2]) > 0.03
+    assert len(trials) >= 2
