@@ -16,7 +16,7 @@ class BehaviourConfig:
     #: How often the coordinator runs the behaviour's tick (Hz).
     tick_rate_hz: float = 30.0
     #: Under auto, interaction or imitation goes back to search when no person was seen this long (s).
-    person_lost_s: float = 3.0
+    person_lost_s: float = 5.0
     #: After an e-stop release (or a safe hold ends) the servos hold this long, then the mode's behaviour restarts (s).
     resume_after_s: float = 1.0
     #: A safe hold (foreign or forged CAN frames) ends once no such frame has been seen for this long (s);

@@ -60,7 +60,7 @@ class SimConfig:
     #: User gesture files (x,y[,t] CSV, see docs/sensing.md); the file name is the gesture name.
     gesture_csv: list[str] = field(default_factory=list)
     #: Repetitions of each gesture before the next (each one seeded-varied in speed, size, place).
-    gesture_repetitions: int = 2
+    gesture_repetitions: int = 1
     gesture_duration_s: float = 2.5
     #: Hand behind the back (out of view) between gestures (s).
     pause_s: float = 1.0

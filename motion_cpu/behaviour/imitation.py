@@ -23,6 +23,7 @@ from motion_cpu.behaviour.base import BehaviourContext, Suggestion
 from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.segmentation import Gesture
+from motion_cpu.behaviour.presence import Presence
 from motion_cpu.behaviour.steady_head import SteadyHead
 
 OWNER = BehaviourName.IMITATION.value
@@ -39,12 +40,14 @@ class ImitationBehaviour:
         self._lock = threading.Lock()
         self._pending: Suggestion | None = None
         self._head = SteadyHead(head.request, lambda: worker.segmenter.active or worker.busy)
+        self.presence = Presence(worker.learner.image_size)
         self.last_trial: dict[str, Any] | None = None
         self.reproduced = 0
 
     def enter(self, now_s: float, payload: Any = None) -> None:
         with self._lock:
             self._pending = None
+        self.presence.reset(now_s)
         self.ctx.arbiter.claim(OWNER, Channel.HEAD, self._head)
         if isinstance(payload, Gesture):  # the novel gesture interaction handed over
             self.worker.submit(payload, "trial", self._trial)
@@ -54,10 +57,13 @@ class ImitationBehaviour:
         self.ctx.arbiter.release(OWNER)
 
     def on_hand(self, sample: HandSample) -> None:
+        self.presence.hand(sample, self.ctx.clock())
         self.worker.feed(sample, "trial", self._trial)
 
     def on_human(self, obs: HumanObservation) -> None:
-        self.head.update(obs, self.ctx.clock())
+        now = self.ctx.clock()
+        self.head.update(obs, now)
+        self.presence.human(obs, now)
 
     def tick(self, now_s: float) -> Suggestion | None:
         self.worker.player.tick(now_s)
@@ -65,7 +71,7 @@ class ImitationBehaviour:
             pending, self._pending = self._pending, None
         if pending is not None:
             return pending
-        lost_s = self.head.lost_for_s(now_s)
+        lost_s = self.presence.lost_for_s(now_s)
         if not self.worker.busy and lost_s > self.cfg.person_lost_s:
             return Suggestion(BehaviourName.SEARCH, f"person out of view for {lost_s:.1f} s")
         return None

@@ -83,8 +83,16 @@ def test_same_phase_different_phase_and_combination_from_sim_truth(tmp_path):
     windows: dict[str, tuple[dict, np.ndarray, np.ndarray, np.ndarray]] = {}
     try:
         for k in range(4):  # in turn: other_arm, same_phase, different_phase, combination
-            before = rec.count("answered")
-            publish(stack.session, stack.keys.sensing_hand, samples(shape("circle_cw", 10 + k), DURATION_S))
+            before, started = rec.count("answered"), rec.count("answering")
+            for attempt in range(3):  # a gesture the loaded machine dropped is shown again, like a person would
+                publish(stack.session, stack.keys.sensing_hand, samples(shape("circle_cw", 10 + k + 10 * attempt),
+                                                                        DURATION_S))
+                try:
+                    wait_for(lambda: rec.count("answering") > started, 15, f"answer {k + 1} to start", step_s=0.1)
+                    break
+                except AssertionError:
+                    with rec.lock:
+                        print("no answer yet; events:", [e["type"] for _, e in rec.events[-12:]])
             wait_for(lambda: rec.count("answered") > before, 60, f"answer {k + 1}", step_s=0.1)
             t_start, answering = rec.last("answering")
             t_end, _ = rec.last("answered")

@@ -147,3 +147,4 @@ def test_targets_stay_within_the_joint_limits():
     world.run(4.0, lambda obs: servo.update(obs, world.t_s))
     pan, tilt = servo.target
     assert pan == pytest.approx(1.2) and -0.5 <= tilt <= 0.6
+

@@ -1,4 +1,5 @@
-"""Shared fixtures of the sensing tests: sim frame sequences rendered once per session, and a scorer."""
+"""Shared fixtures of the sensing tests: sim frame sequences rendered once per session (the pipeline
+runner is in ``pipeline_run.py``: a module named ``conftest`` is ambiguous when several test folders run)."""
 from __future__ import annotations
 
 from typing import Any, Callable
@@ -7,19 +8,10 @@ import numpy as np
 import pytest
 
 from common.config import load_config
-from common.messages import CameraFrame
-from sensing_cpu.pipeline import FrameResult, SensingPipeline
 from sim.frames import render_sequence
 
 #: 30 s at 30 Hz: the walk-in, then four gestures with pauses (hand hidden) between them.
 N_FRAMES = 900
-
-
-def run_pipeline(frames: list[tuple[int, np.ndarray, dict]], **sensing: Any) -> list[tuple[FrameResult, dict]]:
-    """Feed rendered frames through a fresh pipeline; pair every result with its truth."""
-    cfg = load_config(overrides=[f"sensing.{k}={v}" for k, v in sensing.items()])
-    pipe = SensingPipeline(cfg.sensing, cfg.ssga1)
-    return [(pipe.process(CameraFrame(i, i / 30.0, img)), truth) for i, img, truth in frames]
 
 
 _cache: dict[str, list] = {}
@@ -30,6 +22,9 @@ def sequence() -> Callable[..., list[tuple[int, np.ndarray, dict]]]:
     """``sequence(name, n, **options)``: frames of a named scene variant, rendered once per session."""
     def get(name: str, n: int = N_FRAMES, **options: Any) -> list[tuple[int, np.ndarray, dict]]:
         if name not in _cache:
+            # The scenes' timelines (occlusion windows, gesture frames) were laid out with each gesture
+            # shown twice in a row; keep them so whatever the sim's default.
+            options.setdefault("gesture_repetitions", 2)
             _cache[name] = list(render_sequence(load_config().sim, n, **options))
         return _cache[name]
     return get

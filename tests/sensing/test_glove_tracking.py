@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import run_pipeline
+from pipeline_run import run_pipeline
 from evaluation.tracking import GloveScore
 from sim.world import VISIBLE_FRACTION
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import run_pipeline
+from pipeline_run import run_pipeline
 from evaluation.tracking import GloveScore
 
 SCENES = {

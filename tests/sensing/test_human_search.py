@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import run_pipeline
+from pipeline_run import run_pipeline
 from evaluation.tracking import iou
 from sensing_cpu.human_search import HumanSearch
 from common.config.perception import SensingConfig

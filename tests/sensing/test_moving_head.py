@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from common.config.perception import SensingConfig
-from conftest import run_pipeline
+from pipeline_run import run_pipeline
 from evaluation.tracking import iou
 from sensing_cpu.human_search import HumanSearch
 
