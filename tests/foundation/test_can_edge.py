@@ -29,6 +29,25 @@ NODES = [j.node_id for j in JOINTS]
 WHEEL_NODES = [w.node_id for w in WHEELS]
 #: Growth allowed from 40% of a flood (once every kind of frame has been seen) to its end (bytes).
 MEMORY_SLACK_B = 64 * 1024
+#: Frames still queued on the virtual bus (copies python-can makes for each receiver) are in flight,
+#: not held: a loaded machine may leave thousands queued when memory is read.
+IN_FLIGHT = [tracemalloc.Filter(False, pattern) for pattern in
+             ("*/can/interfaces/virtual.py", "*/can/message.py", "*/copy.py", "*/queue.py")]
+
+
+_snapshots: list = []
+
+
+def held_memory_b() -> int:
+    """Traced memory (bytes) without the frames still in flight on the virtual bus."""
+    snap = tracemalloc.take_snapshot().filter_traces(IN_FLIGHT)
+    _snapshots.append(snap)
+    return sum(stat.size for stat in snap.statistics("filename"))
+
+
+def grown_where() -> list[str]:
+    """Where memory grew between the last two readings (for the failure message)."""
+    return [str(stat) for stat in _snapshots[-1].compare_to(_snapshots[-2], "lineno")[:5]]
 #: A 1 Mbit/s bus carries at most ~7,400 frames/s, 2,240 of them ours (docs/can.md): the attacker takes
 #: most of the rest.
 FLOOD_FRAMES_PER_S = 3000
@@ -147,9 +166,9 @@ def test_the_servo_bank_survives_a_flood_counts_every_frame_and_obeys_only_its_c
             sent += 1
             if i == BASELINE_AT:
                 wait_for(lambda: bank.counters.frames == sent, 30, "the bank to catch up")
-                baseline = tracemalloc.get_traced_memory()[0]
+                baseline = held_memory_b()
         wait_for(lambda: bank.counters.frames == sent, 60, f"the bank to take all {sent} frames")
-        grown = tracemalloc.get_traced_memory()[0] - baseline
+        grown = held_memory_b() - baseline
         tracemalloc.stop()
     finally:
         rx.stop()
@@ -162,7 +181,7 @@ def test_the_servo_bank_survives_a_flood_counts_every_frame_and_obeys_only_its_c
     assert bank.nodes[elbow].target == pytest.approx(0.3)  # latched: holds where it is (the neutral pose here)
     assert all(n.target == pytest.approx(0.0) for n in bank.nodes.values() if n.wheel)  # latched: wheels stop
     assert all(n.commands == 0 for nid, n in bank.nodes.items() if nid not in (elbow, wheel))
-    assert grown < MEMORY_SLACK_B, f"memory grew {grown} B over the flood"
+    assert grown < MEMORY_SLACK_B, f"memory grew {grown} B over the flood: {grown_where()}"
 
 
 def test_the_driver_survives_a_flood_counts_foreign_frames_and_holds_safe(open_bus):
@@ -191,12 +210,15 @@ def test_the_driver_survives_a_flood_counts_foreign_frames_and_holds_safe(open_b
                 seen = sum(1 for _, k in frames[:i + 1] if k != "feedback")
                 wait_for(lambda: driver.rejected_frames + sum(driver.foreign_frames.values()) >= seen, 30,
                          "the driver to catch up")
-                baseline = tracemalloc.get_traced_memory()[0]
+                baseline = held_memory_b()
                 held_elbow = host.bank.nodes[elbow].target
         wait_for(lambda: driver.rejected_frames == expected["malformed"]
                  and sum(driver.foreign_frames.values()) == expected["controller"], 60, "the driver to count every frame")
+        # What the driver sent and nobody has read yet is in flight, not held: the attacker's queue fills
+        # with the driver's stream, and the servo side may lag on a loaded machine.
+        wait_for(lambda: servo_bus.queue.qsize() < 100, 30, "the servo side to read what is queued for it")
         drain(attacker)
-        grown = tracemalloc.get_traced_memory()[0] - baseline
+        grown = held_memory_b() - baseline
         tracemalloc.stop()
         elapsed_s = time.monotonic() - t0
         report = (host.bank.bus_report(), driver.bus_report(),
@@ -223,7 +245,7 @@ def test_the_driver_survives_a_flood_counts_foreign_frames_and_holds_safe(open_b
         assert {"foreign_frame", "forged_state"} <= kinds
         for kind in kinds:  # at most one event per kind per second
             assert sum(1 for k, _ in events if k == kind) <= elapsed_s + 2, kind
-        assert grown < MEMORY_SLACK_B, f"memory grew {grown} B over the flood"
+        assert grown < MEMORY_SLACK_B, f"memory grew {grown} B over the flood: {grown_where()}"
     finally:
         driver.close()
         host.close()
