@@ -58,6 +58,7 @@ def latencies(stack, rounds: int) -> list[float]:
 
 def stream_health(stack, seconds: float) -> dict:
     """Over ``seconds``: watchdog holds seen on the bus and the longest gap between command cycles."""
+    time.sleep(1.0)  # after the last release the servos hold until the stream resumes: not a flood's doing
     t0 = time.monotonic()
     time.sleep(seconds)  # the measurement window
     frames = stack.monitor.decoded(t0)
