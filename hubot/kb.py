@@ -23,7 +23,8 @@ from motion_cpu.learning.knowledge_base import KnowledgeBase
 FORMAT = "hubot-knowledge"
 VERSION = 1
 #: The learned maps the motion process stores beside the nodes (motion_cpu/learning/learner.py).
-ARRAY_NAMES = ("som_weights", "som_hits", "fsnn_weights")
+#: ``encoding_version`` says which encoding the maps were learned with (motion_cpu/learning/learner.py).
+ARRAY_NAMES = ("som_weights", "som_hits", "fsnn_weights", "encoding_version")
 
 
 def kb_path(cfg: Config) -> Path:
