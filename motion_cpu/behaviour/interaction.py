@@ -6,70 +6,34 @@ suggestions: a novel gesture -> an imitation trial on that very gesture; the per
 """
 from __future__ import annotations
 
-import threading
 from typing import Any
 
 from common.config.behaviour import BehaviourConfig
-from common.messages import HandSample, HumanObservation
 from common.modes import BehaviourName
-from motion_cpu.actuation.arbiter import Channel
 from motion_cpu.actuation.player import Clip
 from motion_cpu.behaviour.base import BehaviourContext, Suggestion
+from motion_cpu.behaviour.facing import FacingBehaviour
 from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.reproduction import ReproductionPolicy
 from motion_cpu.behaviour.segmentation import Gesture
-from motion_cpu.behaviour.presence import Presence
-from motion_cpu.behaviour.steady_head import SteadyHead
 
-OWNER = BehaviourName.INTERACTION.value
-
-
-class InteractionBehaviour:
+class InteractionBehaviour(FacingBehaviour):
     """Recognises gestures and answers known ones; suggests imitation for a novel one."""
 
     name = BehaviourName.INTERACTION
+    what = "answer"
 
     def __init__(self, ctx: BehaviourContext, worker: GestureWorker, head: HeadServo,
                  policy: ReproductionPolicy, cfg: BehaviourConfig) -> None:
-        self.ctx, self.worker, self.head, self.policy, self.cfg = ctx, worker, head, policy, cfg
-        self._lock = threading.Lock()
-        self._pending: Suggestion | None = None
-        self._head = SteadyHead(head.request, lambda: worker.segmenter.active or worker.busy)
-        self.presence = Presence(worker.learner.image_size)
+        super().__init__(ctx, worker, head, cfg)
+        self.policy = policy
         self.answered = 0
         self.unknown = 0
         self.last_answer: dict[str, Any] | None = None
 
-    def enter(self, now_s: float, payload: Any = None) -> None:
-        with self._lock:
-            self._pending = None
-        self.presence.reset(now_s)
-        self.ctx.arbiter.claim(OWNER, Channel.HEAD, self._head)
-
-    def exit(self, now_s: float) -> None:
-        self.worker.cancel()
-        self.ctx.arbiter.release(OWNER)
-
-    def on_hand(self, sample: HandSample) -> None:
-        self.presence.hand(sample, self.ctx.clock())
-        self.worker.feed(sample, "answer", self._answer)
-
-    def on_human(self, obs: HumanObservation) -> None:
-        now = self.ctx.clock()
-        self.head.update(obs, now)
-        self.presence.human(obs, now)
-
-    def tick(self, now_s: float) -> Suggestion | None:
-        self.worker.player.tick(now_s)
-        with self._lock:
-            pending, self._pending = self._pending, None
-        if pending is not None:
-            return pending
-        lost_s = self.presence.lost_for_s(now_s)
-        if not self.worker.busy and lost_s > self.cfg.person_lost_s:
-            return Suggestion(BehaviourName.SEARCH, f"person out of view for {lost_s:.1f} s")
-        return None
+    def job(self):
+        return self._answer
 
     def _answer(self, gesture: Gesture, alive) -> None:
         """The worker's job: recognise, then answer with both arms or offer the gesture to imitation."""
@@ -79,17 +43,16 @@ class InteractionBehaviour:
         if motion is None:
             self.unknown += 1
             self.ctx.emit("unknown_gesture", nearest_node=match.node, quantisation_error=qe)
-            with self._lock:
-                self._pending = Suggestion(BehaviourName.IMITATION,
-                                           f"novel gesture (nearest node {match.node}, quantisation error {qe})",
-                                           payload=gesture)
+            self.suggest(Suggestion(BehaviourName.IMITATION,
+                                    f"novel gesture (nearest node {match.node}, quantisation error {qe})",
+                                    payload=gesture))
             return
         clip = Clip.of(motion.arm, motion.trajectory_rad, getattr(motion, "times_s", None), gesture.duration_s)
         answer, clips = self.policy.clips(self.policy.choose(match.node), match.node, clip)
         self.ctx.emit("recognised", node=match.node, quantisation_error=qe, arm=motion.arm, answer=answer)
         if not alive():
             return
-        end_s = self.worker.player.play(OWNER, clips, self.ctx.clock())
+        end_s = self.worker.player.play(self.owner, clips, self.ctx.clock())
         self.last_answer = {"node": match.node, "answer": answer,
                             "arms": [c.arm for c, _ in clips], "delays_s": [round(d * self.worker.player.last_slowdown, 3) for _, d in clips],
                             "duration_s": round(clip.duration_s * self.worker.player.last_slowdown, 3),
