@@ -26,7 +26,7 @@ from evaluation.hand_stream import closing_index, publish, samples  # noqa: E402
 from evaluation.known_gestures import seed_knowledge, shape  # noqa: E402
 from helpers import wait_for  # noqa: E402
 from stack import Stack  # noqa: E402
-from bench.report import RESULTS_DIR, write_json  # noqa: E402
+from bench.report import RESULTS_DIR, percentile, write_json  # noqa: E402
 
 DURATION_S = 2.0
 ARM_NODES = {BY_NAME[n].node_id for arm in ARM_JOINTS.values() for n in arm}
@@ -48,11 +48,6 @@ def first_moving_command(frames, since_s: float) -> float | None:
 def arms_at_rest(stack, for_s: float = 0.5) -> bool:
     t0 = time.monotonic() - for_s
     return first_moving_command(stack.monitor.decoded(t0 - 0.05), t0) is None
-
-
-def percentile(values: list[float], q: float) -> float:
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
 
 
 def main() -> int:

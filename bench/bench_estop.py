@@ -25,7 +25,7 @@ sys.path[:0] = [str(REPO), str(REPO / "tests"), str(REPO / "tests" / "foundation
 from common.can import protocol as proto  # noqa: E402
 from helpers import wait_for  # noqa: E402
 from stack import Stack  # noqa: E402
-from bench.report import RESULTS_DIR, write_json  # noqa: E402
+from bench.report import RESULTS_DIR, percentile, write_json  # noqa: E402
 
 FLOOD_RATE = 10_000
 
@@ -72,7 +72,7 @@ def stream_health(stack, seconds: float) -> dict:
 def summary(values: list[float]) -> dict:
     ordered = sorted(values)
     return {"p50_ms": round(statistics.median(ordered), 2),
-            "p99_ms": round(ordered[min(len(ordered) - 1, int(round(0.99 * (len(ordered) - 1))))], 2),
+            "p99_ms": round(percentile(ordered, 0.99), 2),
             "max_ms": round(ordered[-1], 2), "n": len(ordered)}
 
 

@@ -22,3 +22,9 @@ def write_json(path: str | Path, data: Any) -> Path:
     path.write_text(json.dumps(data, indent=2, default=_finite_or_null), encoding="utf-8")
     print(f"\nwrote {path}")
     return path
+
+
+def percentile(values: list[float], q: float) -> float:
+    """The nearest-rank ``q`` quantile (0..1) of ``values``."""
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
