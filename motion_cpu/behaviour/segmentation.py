@@ -1,7 +1,9 @@
 """Cut the stream of hand observations (``hubot/sensing/hand``) into gestures.
 
 A gesture starts when the hand starts moving and ends when it has rested, or been out of
-view, for ``rest_s``; one that is too short or too small is dropped. Pure: the caller feeds
+view, for ``rest_s``; one that is too short or too small is dropped. A stream joined while
+the hand is already moving (a restarted process, a resumed feed) waits for the hand to rest
+or leave view first, so a gesture is never cut in from its middle. Pure: the caller feeds
 observations (with their own timestamps) and gets finished gestures back.
 """
 from __future__ import annotations
@@ -40,6 +42,7 @@ class SegmenterStats:
     too_small: int = 0
     out_of_order: int = 0
     restarts: int = 0
+    joined_mid_motion: int = 0
 
 
 class GestureSegmenter:
@@ -52,6 +55,8 @@ class GestureSegmenter:
         self._samples: list[HandSample] = []      # the gesture in progress
         self._last_motion_s: float | None = None
         self._last_t: float | None = None
+        self._armed = False  # seen the hand at rest or out of view since the stream began
+        self._skipping = False  # unarmed and the hand seen moving: a gesture joined mid-way
 
     @property
     def active(self) -> bool:
@@ -79,15 +84,19 @@ class GestureSegmenter:
             self.stats.restarts += 1
             self._samples, self._last_motion_s = [], None
             self._recent.clear()
+            self._armed, self._skipping = False, False
         self._last_t = obs.stamp
         if not obs.found or not (np.isfinite(obs.u) and np.isfinite(obs.v)):
             self._recent.clear()
+            self._armed, self._skipping = True, False
             if self._samples and obs.stamp - self._last_motion_s >= cfg.rest_s:
                 return self._finish()
             return None
         moving = self._speed_px_s(obs) >= cfg.move_speed_px_s
         if not self._samples:
-            if moving:
+            if not self._armed:
+                self._arm_if_resting(obs, moving)
+            elif moving:
                 # The gesture starts where the hand was a window ago (the start of the motion).
                 self._samples = list(self._recent)
                 self._last_motion_s = obs.stamp
@@ -100,6 +109,15 @@ class GestureSegmenter:
         if obs.stamp - self._samples[0].stamp >= cfg.max_duration_s - _EPS_S:
             return self._finish(cut=True)
         return None
+
+    def _arm_if_resting(self, obs: HandSample, moving: bool) -> None:
+        """Arm once the hand has been slow over a whole speed window; count a mid-motion join."""
+        if moving:
+            if not self._skipping:
+                self.stats.joined_mid_motion += 1
+                self._skipping = True
+        elif obs.stamp - self._recent[0].stamp >= self.config.speed_window_s - _EPS_S:
+            self._armed, self._skipping = True, False
 
     def flush(self) -> Gesture | None:
         """End the stream: finish a gesture in progress (if it qualifies)."""

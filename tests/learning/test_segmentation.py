@@ -105,3 +105,20 @@ def test_a_restarted_source_starts_a_new_stream():
     s.rest(paths[1][-1], 1.0)
     assert s.seg.stats.restarts == 1 and s.seg.stats.out_of_order == 0
     assert len(s.gestures) == 1 and s.gestures[0].first_frame >= 1
+
+
+def test_a_stream_joined_mid_gesture_waits_for_a_rest_before_cutting_one():
+    paths, _ = gesture_dataset(1, seed=5)
+    path = paths[0]
+    s = Stream(GestureSegmenter())
+    half = len(path) // 2
+    for uv in path[half:]:
+        s.feed(uv)  # the segmenter joins while the hand is halfway through a gesture
+    s.rest(path[-1], 1.0)
+    assert s.gestures == [] and s.seg.stats.joined_mid_motion == 1
+    s.rest(path[0], 1.0)
+    for uv in path:
+        s.feed(uv)
+    s.rest(path[-1], 1.0)
+    assert len(s.gestures) == 1
+    assert abs(s.gestures[0].duration_s - (len(path) - 1) / RATE_HZ) < 0.5
