@@ -2,11 +2,11 @@
 
 The long-term memory is a background image learnt slowly (fast where nothing moves, almost
 not at all under the person); a frame's difference from it, thresholded and cleaned, gives the
-moving regions, and the largest one is the person. The memory is a canvas wider than the view,
-kept on a cylinder about the camera's vertical axis (``cylinder.py``), where a pan is a shift:
-when the head pans or tilts, the shift (room corners followed by optical flow, ``view_shift.py``)
-moves the view over the canvas, so what scrolls out is remembered and what comes into view for
-the first time is seeded from the frame. Outputs (box, centroid, masks) are in image pixels.
+moving regions, and the largest one is the person. The memory is a panorama of the room by
+direction (``sphere.py``), wider than the view: when the head pans or tilts, the turn (room
+corners followed and fitted by a rotation, ``view_turn.py``) says where the view now looks, so
+what turns out of view is remembered and what comes into view for the first time is seeded from
+the frame. Outputs (box, centroid, masks) are in image pixels.
 """
 from __future__ import annotations
 
@@ -16,14 +16,22 @@ import cv2
 import numpy as np
 
 from common.config.perception import SensingConfig
-from sensing_cpu.cylinder import Cylinder, Flat
-from sensing_cpu.view_shift import ViewShift
+from sensing_cpu.sphere import Pose, Sphere
+from sensing_cpu.view_turn import ViewTurn, dense_shift
 
 
-#: The view counts as still after this many frames that moved less than STILL_PX each ...
+#: The view counts as still after this many frames that turned less than STILL_PX each ...
 STILL_AFTER, STILL_PX = 5, 0.05
 #: ... and is then checked every STILL_CHECK_EVERY-th frame.
 STILL_CHECK_EVERY = 3
+#: A fitted turn further than this from the predicted one (px) is checked against the frame, pixel by pixel.
+CHECK_PX = 1.5
+#: The dense refinement may move a corner fit by at most this much (px).
+REFINE_PX = 2.0
+#: ... and one it refined to at least this correlation is sure, however few corners there were.
+MATCH_SURE = 0.9
+#: While the view turns, a fit agreed by fewer than this many times ``view_min_points`` corners is unsure.
+UNSURE_POINTS = 2
 
 
 @dataclass
@@ -36,135 +44,254 @@ class Person:
 
 
 class HumanSearch:
-    """Background canvas + differential extraction; ``update(rgb)`` returns the person or None."""
+    """Background panorama + differential extraction; ``update(rgb)`` returns the person or None."""
 
     #: Brightness ratios closer to 1 than this are left to the running average.
     GAIN_DEADBAND = 0.03
 
     def __init__(self, cfg: SensingConfig) -> None:
         self.cfg = cfg
-        self.canvas: np.ndarray | None = None   # float32 (H, W, 3): the remembered room, on the cylinder
+        self.canvas: np.ndarray | None = None   # float32 (H, W, 3): the remembered room, by direction
         self.known: np.ndarray | None = None    # uint8 (H, W): 1 where the canvas has been seen
-        self.offset = np.zeros(2)               # the view's top-left corner in the canvas (x, y) px
+        #: Where the view looks (azimuth, elevation) rad, relative to where the memory began (+ right, + down).
+        self.pose: Pose = (0.0, 0.0)
         self.relearns = 0
+        #: Times the panorama was turned about the vertical to keep the view inside it (wide pans, base turns).
+        self.recentres = 0
+        #: Frames passed over because the view turned and too few corners said where to (see ``unsure``).
+        self.unsure_frames = 0
+        #: True when the last frame's view turn was not trusted: nobody was reported, nothing learnt.
+        self.unsure = False
+        #: ECC correlation of the memory with the last frame the view turn was refined on.
+        self.match = 1.0
+        self._refined = False
         #: The moving regions of the last frame (0/1, image pixels).
         self.foreground: np.ndarray | None = None
         #: The person's region of the foreground (0/1, image pixels), None when no person was found.
         self.person_mask: np.ndarray | None = None
-        #: How far the room moved on the cylinder since the last frame (dx, dy) px: nonzero while the head moves.
-        self.view_shift = (0.0, 0.0)
-        self._cyl: Cylinder | Flat | None = None
-        self._still_frames = 0  # frames since the view last moved
-        self._light_idx: tuple | None = None  # (cylinder, sub-sampled pixels it sees) for the gain
-        self._fg_cyl: np.ndarray | None = None
-        self._shifter: ViewShift | None = None
+        #: The memory as the camera sees it now (float32, image pixels), None before the first frame.
+        self.background: np.ndarray | None = None
+        #: How far the view turned since the last frame (azimuth, elevation) rad: nonzero while the head moves.
+        self.view_turn = (0.0, 0.0)
+        self._sphere: Sphere | None = None
+        self._turner: ViewTurn | None = None
+        self._maps_pose: Pose | None = None
+        self._view_maps: tuple[np.ndarray, np.ndarray] | None = None
+        self._rect = (0, 0, 0, 0)
+        self._pano_maps: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._pano_pose: Pose | None = None
+        self._still_frames = 0  # frames since the view last turned
         self._velocity = np.zeros(2)
         self._prev_grey: np.ndarray | None = None
         self._kernel = np.ones((3, 3), np.uint8)
+        self._exclude_kernel = np.ones((7, 7), np.uint8)
 
     def reset(self) -> None:
         self.canvas = None
 
-    def _view(self, array: np.ndarray) -> np.ndarray:
-        h, w = self._cyl.height, self._cyl.width
-        x, y = (int(round(c)) for c in self.offset)
-        return array[y:y + h, x:x + w]
-
-    @property
-    def background(self) -> np.ndarray | None:
-        """The part of the memory the camera looks at now (a view into the canvas, cylinder pixels)."""
-        return None if self.canvas is None else self._view(self.canvas)
-
-    def _start(self, rgb: np.ndarray, cyl: np.ndarray | None = None) -> None:
+    def _start(self, rgb: np.ndarray) -> None:
         h, w = rgb.shape[:2]
-        if self._cyl is None or (self._cyl.width, self._cyl.height) != (w, h):
-            self._cyl = Cylinder(w, h, self.cfg.camera_hfov_deg) if self.cfg.follow_view else Flat(w, h)
-        cyl = self._cyl.warp(rgb) if cyl is None else cyl
-        mx, my = int(self.cfg.pan_memory_margin * w), int(self.cfg.pan_memory_margin * h)
-        self.canvas = np.zeros((h + 2 * my, w + 2 * mx, 3), np.float32)
-        self.known = np.zeros(self.canvas.shape[:2], np.uint8)
-        self.offset = np.array([mx, my], dtype=float)
+        if self._sphere is None or (self._sphere.width, self._sphere.height) != (w, h):
+            margin = self.cfg.pan_memory_margin if self.cfg.follow_view else 0.0
+            self._sphere = Sphere(w, h, self.cfg.camera_hfov_deg, margin)
+            self._turner = ViewTurn(self._sphere, self.cfg.view_min_points)
+        self.canvas = np.zeros((*self._sphere.shape, 3), np.float32)
+        self.known = np.zeros(self._sphere.shape, np.uint8)
+        self.pose, self._maps_pose, self._pano_pose = (0.0, 0.0), None, None
         self.foreground = np.zeros((h, w), np.uint8)
-        self._fg_cyl = np.zeros((h, w), np.uint8)
-        self._shifter = ViewShift(self.cfg.view_min_points)
         self._velocity = np.zeros(2)
-        self._prev_grey = ViewShift.grey(cyl)
+        self._prev_grey = ViewTurn.grey(rgb)
         self._still_frames = 0
-        self._seed(cyl)
+        self._look(self.pose)
+        self._seed(self._frame_on_panorama(rgb))
+        self.background = self._render()
 
-    def _seed(self, cyl: np.ndarray) -> None:
-        """Pixels of the view seen for the first time take this frame's value."""
-        unseen = (self._view(self.known) == 0) & (self._cyl.valid > 0)
+    def _look(self, pose: Pose) -> bool:
+        """Point the view at ``pose`` (maps made once per pose); False when it would leave the panorama."""
+        if self._maps_pose == pose:
+            return True
+        maps = self._sphere.view_maps(pose)
+        rect = Sphere.footprint(maps)
+        if not self._sphere.contains(rect):
+            return False
+        self._maps_pose, self._view_maps, self._rect = pose, maps, rect
+        return True
+
+    def _look_or_recentre(self, pose: Pose) -> Pose | None:
+        """``_look(pose)``; if that leaves the panorama, turn the panorama about the vertical so ``pose`` looks
+        at its middle (what falls off is forgotten) and look again. The pose looked at, None if still outside.
+
+        A shift in azimuth is a rotation of the room about the vertical, so the memory stays exact;
+        ``self.pose`` moves with it.
+        """
+        if self._look(pose):
+            return pose
+        columns = int(round(pose[0] * self._sphere.f))
+        if abs(columns) < 1:
+            return None
+        self.canvas = np.roll(self.canvas, -columns, axis=1)
+        self.known = np.roll(self.known, -columns, axis=1)
+        gone = slice(self.known.shape[1] - columns, None) if columns > 0 else slice(None, -columns)
+        self.canvas[:, gone] = 0.0
+        self.known[:, gone] = 0
+        turn = columns / self._sphere.f
+        self.pose = (self.pose[0] - turn, self.pose[1])
+        self._maps_pose = self._pano_pose = None
+        self.recentres += 1
+        pose = (pose[0] - turn, pose[1])
+        return pose if self._look(pose) else None
+
+    def _panorama_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where each panorama pixel of the view's footprint lies in the view (made once per pose)."""
+        if self._pano_pose != self._maps_pose:
+            self._pano_maps = self._sphere.panorama_maps(self._maps_pose, self._rect)
+            self._pano_pose = self._maps_pose
+        return self._pano_maps
+
+    def _region(self, array: np.ndarray) -> np.ndarray:
+        x0, y0, x1, y1 = self._rect
+        return array[y0:y1, x0:x1]
+
+    def _frame_on_panorama(self, rgb: np.ndarray) -> np.ndarray:
+        mx, my, _ = self._panorama_maps()
+        return cv2.remap(rgb, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
+
+    def _render(self) -> np.ndarray:
+        return cv2.remap(self.canvas, *self._view_maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+    def _seed(self, frame_p: np.ndarray) -> None:
+        """Directions seen for the first time take this frame's value."""
+        inside = self._panorama_maps()[2]
+        known = self._region(self.known)
+        unseen = (known == 0) & (inside > 0)
         if unseen.any():
-            self.background[unseen] = cyl[unseen]
-            self._view(self.known)[unseen] = 1
+            self._region(self.canvas)[unseen] = frame_p[unseen]
+            known[unseen] = 1
 
-    def _follow_view(self, cyl: np.ndarray) -> bool:
-        """Move the view over the canvas by the image shift; False when it would leave the canvas."""
-        self.view_shift = (0.0, 0.0)
+    def _follow_view(self, grey: np.ndarray, person: np.ndarray | None) -> bool:
+        """Turn the view to where the head now looks; False when it would leave the panorama."""
+        self.view_turn = (0.0, 0.0)
+        self.unsure = self._refined = False
         if not self.cfg.follow_view:
             return True
         if self._still_frames >= STILL_AFTER and self._still_frames % STILL_CHECK_EVERY:
-            # A still view is checked every few frames only: the shift is against the memory, so a pan
+            # A still view is checked every few frames only: the fit is against the memory, so a turn
             # that starts between two checks is caught whole at the next one (deep pyramid).
             self._still_frames += 1
+            self._prev_grey = grey
             return True
-        ix, iy = (int(round(c)) for c in self.offset)
-        expected = self.offset + self._velocity
-        guess = (ix - expected[0], iy - expected[1])
-        memory = ViewShift.grey(cv2.convertScaleAbs(self.background))
-        grey = ViewShift.grey(cyl)
-        # Corners only where both the memory and this frame see the room (not the moving regions, not outside).
-        exclude = cv2.bitwise_or(self._fg_cyl, 1 - self._cyl.valid)
-        d = self._shifter.shift(memory, grey, exclude, (ix, iy), guess)
+        predicted = self._look_or_recentre((self.pose[0] + self._velocity[0], self.pose[1] + self._velocity[1]))
+        if predicted is None:
+            return False
+        # Corners only where the memory sees the room (not where the person was last frame).
+        keep = np.ones_like(grey) if person is None else \
+            (cv2.dilate(person, self._exclude_kernel) == 0).view(np.uint8)
+        new = self._turner.turn(ViewTurn.grey(cv2.convertScaleAbs(self._render())), grey, keep, predicted)
+        if new is None and predicted != self.pose:
+            # The head stopped or turned back: from the last pose, every corner.
+            self._look(self.pose)
+            new = self._turner.turn(ViewTurn.grey(cv2.convertScaleAbs(self._render())), grey,
+                                    np.ones_like(keep), self.pose)
         prev, self._prev_grey = self._prev_grey, grey
-        if d is not None:
-            # The room lies d further right/down than in the memory's view: the view's corner moved by -d.
-            new = np.array([ix - d[0], iy - d[1]])
-        else:
-            # The person hides the room: follow everything that stands still from the last frame instead.
-            step = self._shifter.between_frames(prev, grey, self._cyl.valid, tuple(-self._velocity))
-            if step is None:  # nothing to tell by: the view stays where it was
+        if new is None:
+            # The person hides the room: follow what stood still from the last frame instead.
+            guess = (-self._velocity[0] * self._sphere.f, -self._velocity[1] * self._sphere.f)
+            new = self._turner.turn(prev, grey, keep, self.pose, guess)
+            if new is None:  # nothing to tell by: the view stays where it was
+                self.unsure = bool(np.any(self._velocity != 0.0))
                 self._velocity[:] = 0.0
                 self._still_frames = 0
-                return True
-            new = self.offset - step
-        self._velocity = new - self.offset
-        self._still_frames = self._still_frames + 1 if np.hypot(*self._velocity) < STILL_PX else 0
-        self.view_shift = (float(-self._velocity[0]), float(-self._velocity[1]))
-        self.offset = new
-        h, w = self._cyl.height, self._cyl.width
-        x, y = (int(round(c)) for c in self.offset)
-        if x < 0 or y < 0 or x + w > self.canvas.shape[1] or y + h > self.canvas.shape[0]:
+                return self._look(self.pose)
+        if self._still_frames == 0 or np.any(self._velocity != 0.0) or new != self.pose:
+            new = self._refine(new, grey, keep)
+        if np.hypot(new[0] - self.pose[0], new[1] - self.pose[1]) * self._sphere.f < STILL_PX:
+            self._still_frames += 1
+            new = self.pose  # too small to matter: keep the maps
+        else:
+            self._still_frames = 0
+        new = self._look_or_recentre(new)
+        if new is None:
             return False
-        self._seed(cyl)
+        self._velocity = np.array(new) - np.array(self.pose)  # a recentre moved self.pose with the panorama
+        self.pose = new
+        self.view_turn = (float(self._velocity[0]), float(self._velocity[1]))
+        # A turn told by few corners (a bare wall, blur) is not trusted to the pixel.
+        self.unsure = (self._still_frames == 0 and self._turner.points < UNSURE_POINTS * self.cfg.view_min_points
+                       and not (self._refined and self.match >= MATCH_SURE))
         return True
+
+    def _refine(self, pose: Pose, grey: np.ndarray, keep: np.ndarray) -> Pose:
+        """Align the memory rendered at ``pose`` with the frame, every pixel of the room at once (ECC), twice.
+
+        Only a correction of up to ``REFINE_PX`` is taken: along a bare edge ECC may slide anywhere.
+        """
+        start, self._refined = pose, False
+        for _ in range(2):
+            if self._look_or_recentre(pose) != pose:
+                return pose
+            memory = ViewTurn.grey(cv2.convertScaleAbs(self._render()))
+            seen = cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST) & keep
+            found = dense_shift(memory, grey, seen)
+            if found is None:
+                return start
+            (dx, dy), self.match = found
+            f = self._sphere.f
+            pose = (pose[0] - dx / (f * max(np.cos(pose[1]), 0.3)), pose[1] - dy / f)
+            if np.hypot(dx, dy) < 0.05:
+                break
+        if np.hypot(pose[0] - start[0], pose[1] - start[1]) * self._sphere.f > REFINE_PX:
+            return start
+        self._refined = True
+        return pose
+
+    def _better_of(self, fitted: Pose, predicted: Pose, grey: np.ndarray) -> Pose:
+        """Of a fit that disagrees with the prediction and the prediction, the pose whose memory matches the frame best."""
+        def mismatch(pose: Pose) -> float:
+            if self._look_or_recentre(pose) != pose:
+                return np.inf
+            memory = ViewTurn.grey(cv2.convertScaleAbs(self._render()))
+            seen = cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST)[::2, ::2] > 0
+            return float(cv2.absdiff(memory, grey)[::2, ::2][seen].mean()) if seen.any() else np.inf
+        return fitted if mismatch(fitted) <= mismatch(predicted) else predicted
 
     def update(self, rgb: np.ndarray) -> Person | None:
         """Compare with the long-term memory, then let the memory learn from this frame."""
-        self.person_mask = None
+        person, self.person_mask = self.person_mask, None
         if self.canvas is None or self.foreground.shape != rgb.shape[:2]:
             self._start(rgb)
             return None
-        cyl = self._cyl.warp(rgb)
-        if not self._follow_view(cyl):
-            return self._relearn(rgb, cyl)
-        background = self.background
-        self._follow_light(cyl, background)
-        diff = cv2.absdiff(cyl, cv2.convertScaleAbs(background))
+        grey = ViewTurn.grey(rgb)
+        if not self._follow_view(grey, person):
+            return self._relearn(rgb)
+        frame_p = None if self.unsure else self._frame_on_panorama(rgb)
+        if frame_p is not None:
+            self._seed(frame_p)
+        background = self._render()
+        self._follow_light(rgb, background)
+        fg = self._difference(rgb, background)
+        if cv2.countNonZero(fg) > self.cfg.relearn_fraction * fg.size:
+            # The whole view changed at once (a jump the turn did not explain, the light switched): start over.
+            return self._relearn(rgb)
+        if frame_p is None:
+            # The view turned and the memory's place is in doubt: report nobody, learn nothing, from this frame.
+            self.foreground = np.zeros_like(self.foreground)
+            self.unsure_frames += 1
+            return None
+        self.background = background
+        self._learn(frame_p, fg)
+        self.foreground = fg
+        return self._largest(fg)
+
+    def _difference(self, rgb: np.ndarray, background: np.ndarray) -> np.ndarray:
+        """Pixels further than the threshold from every memory value around them (3x3: resampling, sub-pixel turns)."""
+        bg = cv2.convertScaleAbs(background)
+        lo, hi = cv2.erode(bg, self._kernel), cv2.dilate(bg, self._kernel)
+        diff = cv2.max(cv2.subtract(lo, rgb), cv2.subtract(rgb, hi))
         r, g, b = cv2.split(diff)
         diff = cv2.max(cv2.max(r, g), b)
         _, fg = cv2.threshold(diff, self.cfg.difference_threshold, 1, cv2.THRESH_BINARY)
-        fg &= self._cyl.valid
         fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, self._kernel)   # speckle away
-        fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, self._kernel, iterations=2)  # close the body's gaps
-        if cv2.countNonZero(fg) > self.cfg.relearn_fraction * fg.size:
-            # The whole view changed at once (a jump the shift did not explain, the light switched): start over.
-            return self._relearn(rgb, cyl)
-        self._fg_cyl = fg
-        self._learn(cyl, fg, background)
-        self.foreground = self._cyl.unwarp(fg)
-        return self._largest(self.foreground)
+        return cv2.morphologyEx(fg, cv2.MORPH_CLOSE, self._kernel, iterations=2)  # close the body's gaps
 
     def _largest(self, fg: np.ndarray) -> Person | None:
         """The largest region of the foreground, if it is big enough to be a person."""
@@ -179,26 +306,27 @@ class HumanSearch:
         cu, cv_ = centroids[best]
         return Person([float(x), float(y), float(w), float(h)], [float(cu) + 0.5, float(cv_) + 0.5], a)
 
-    def _relearn(self, rgb: np.ndarray, cyl: np.ndarray) -> None:
+    def _relearn(self, rgb: np.ndarray) -> None:
         """Start the memory over from this frame (nothing is reported for it)."""
         self.relearns += 1
-        self._start(rgb, cyl)
+        self._start(rgb)
         return None
 
-    def _follow_light(self, cyl: np.ndarray, background: np.ndarray) -> None:
+    def _follow_light(self, rgb: np.ndarray, background: np.ndarray) -> None:
         """Global gain compensation: scale the memory by the median brightness ratio (a light switched)."""
-        if self._light_idx is None or self._light_idx[0] is not self._cyl:
-            self._light_idx = (self._cyl, np.flatnonzero(self._cyl.valid[::4, ::4]))
-        idx = self._light_idx[1]
-        frame_s = cyl[::4, ::4].sum(axis=-1, dtype=np.float32).ravel()[idx] + 1.0
-        bg_s = background[::4, ::4].sum(axis=-1).ravel()[idx] + 1.0
+        frame_s = rgb[::4, ::4].sum(axis=-1, dtype=np.float32).ravel() + 1.0
+        bg_s = background[::4, ::4].sum(axis=-1).ravel() + 1.0
         gain = float(np.median(frame_s / bg_s))
         if abs(gain - 1.0) > self.GAIN_DEADBAND:
-            background *= gain
-            np.minimum(background, 255.0, out=background)
+            for image in (background, self.canvas):
+                image *= gain
+                np.minimum(image, 255.0, out=image)
 
-    def _learn(self, cyl: np.ndarray, fg: np.ndarray, background: np.ndarray) -> None:
+    def _learn(self, frame_p: np.ndarray, fg: np.ndarray) -> None:
         """Selective running average: rate ``background_rate`` on background, ``foreground_rate`` on people."""
-        cv2.accumulateWeighted(cyl, background, self.cfg.background_rate, mask=(1 - fg) & self._cyl.valid)
+        mx, my, inside = self._panorama_maps()
+        fg_p = cv2.remap(fg, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=1)
+        region = self._region(self.canvas)
+        cv2.accumulateWeighted(frame_p, region, self.cfg.background_rate, mask=(1 - fg_p) & inside)
         if self.cfg.foreground_rate > 0:
-            cv2.accumulateWeighted(cyl, background, self.cfg.foreground_rate, mask=fg)
+            cv2.accumulateWeighted(frame_p, region, self.cfg.foreground_rate, mask=fg_p & inside)

@@ -41,9 +41,9 @@ class SensingConfig:
     min_person_fraction: float = 0.01
     #: More than this fraction changed at once: the camera moved; relearn the background.
     relearn_fraction: float = 0.6
-    #: Follow head pan/tilt by the image shift over a wider memory; false: relearn when the whole view changes.
+    #: Follow head pan/tilt (the head pose, refined from the image) over a wider memory; false: relearn when the whole view changes.
     follow_view: bool = True
-    #: Horizontal field of view of the camera (deg): the memory is kept on a cylinder of this focal length.
+    #: Horizontal field of view of the camera (deg): the memory is a panorama at this focal length (px per rad).
     camera_hfov_deg: float = 60.0
     #: The memory extends this many image widths/heights beyond the view on each side (head pan/tilt).
     pan_memory_margin: float = 1.0

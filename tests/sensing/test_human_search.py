@@ -36,8 +36,9 @@ def test_whole_view_change_relearns_background():
     """A panned head changes every pixel: the memory starts over instead of reporting one huge person."""
     rng = np.random.default_rng(1)
     search = HumanSearch(SensingConfig())
-    a = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
-    b = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    # Two unrelated rooms: patches of 8 px (the memory tolerates a pixel of resampling, not a new view).
+    a = rng.integers(0, 255, (15, 20, 3), dtype=np.uint8).repeat(8, 0).repeat(8, 1)
+    b = rng.integers(0, 255, (15, 20, 3), dtype=np.uint8).repeat(8, 0).repeat(8, 1)
     assert search.update(a) is None
     assert search.update(b) is None
     assert search.relearns == 1

@@ -1,6 +1,9 @@
 """Human search with a moving head: the memory follows a slow pan/tilt, the person stays found during and after it,
-and a person who stands for a minute is not absorbed into the memory."""
+a search sweep's fast pans and tilts over an empty room show nobody, and a person who stands for a minute is not
+absorbed into the memory."""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
@@ -53,7 +56,7 @@ def test_glove_tracked_while_the_head_pans(panned):
 
 
 def test_pan_is_followed_not_relearnt(sequence):
-    """No relearn during the sweep; a memory no wider than the view (nothing to follow on) relearns on every move."""
+    """No relearn during the sweep; a memory no wider than the view (nothing to follow on) relearns again and again."""
     frames = sequence("pan", 900, head=sweep)
     search = HumanSearch(SensingConfig())
     for _, img, _ in frames:
@@ -62,7 +65,7 @@ def test_pan_is_followed_not_relearnt(sequence):
     fixed = HumanSearch(SensingConfig(pan_memory_margin=0.0))
     for _, img, _ in frames:
         fixed.update(img)
-    assert fixed.relearns > 50
+    assert fixed.relearns >= 10, fixed.relearns
 
 
 def test_person_standing_a_minute_is_not_absorbed(sequence):
@@ -72,14 +75,52 @@ def test_person_standing_a_minute_is_not_absorbed(sequence):
     assert detected >= 0.98 and good >= 0.95, (detected, good)
 
 
-def test_view_shift_moves_the_view_over_the_memory():
-    """A synthetic 3 px pan of a textured room moves the view ~3 px over the memory, without a relearn."""
+def test_view_turn_moves_the_view_over_the_memory():
+    """A synthetic 3 px pan of a textured room turns the view ~3 px' worth of azimuth to the left, without a relearn."""
     rng = np.random.default_rng(2)
     room = (rng.random((60, 90, 3)) * 255).astype(np.uint8).repeat(2, 0).repeat(2, 1)
     search = HumanSearch(SensingConfig())
     search.update(room[:, 10:170])
-    start = search.offset.copy()
     search.update(room[:, 7:167])   # the content moved 3 px right: the camera turned left
-    assert search.offset[0] == pytest.approx(start[0] - 3.0, abs=0.3)
-    assert search.offset[1] == pytest.approx(start[1], abs=0.3)
+    f_px = 80 / math.tan(math.radians(30))
+    assert search.pose[0] == pytest.approx(-3.0 / f_px, abs=0.3 / f_px)
+    assert search.pose[1] == pytest.approx(0.0, abs=0.3 / f_px)
     assert search.relearns == 0
+
+
+DWELLS = [(0.0, 0.0), (0.6, -0.25), (1.2, 0.0), (0.6, -0.25), (0.0, 0.0), (-0.6, -0.25), (-1.2, 0.0), (-0.6, -0.25),
+          (0.0, 0.0)]
+MOVE_S, DWELL_S = 0.5, 0.7
+
+
+def search_sweep(t_s: float) -> tuple[float, float]:
+    """The search behaviour's sweep: dwell points in pan steps of 0.6 rad, tilt in turn 0 / -0.25 rad, a smooth
+    0.5 s move between (peaks near the head's 2 rad/s), then still at the last."""
+    leg = MOVE_S + DWELL_S
+    k = int(t_s // leg)
+    if k >= len(DWELLS) - 1:
+        return DWELLS[-1]
+    s = min((t_s - k * leg) / MOVE_S, 1.0)
+    w = 0.5 - 0.5 * math.cos(math.pi * s)
+    (p0, t0), (p1, t1) = DWELLS[k], DWELLS[k + 1]
+    return p0 + w * (p1 - p0), t0 + w * (t1 - t0)
+
+
+@pytest.fixture(scope="module")
+def swept(sequence):
+    """The sweep over an empty room (~10 s), then still while the person walks in (from 11 s)."""
+    return run_pipeline(sequence("search_sweep", 570, head=search_sweep, blur_subframes=2, person_enter_s=11.0))
+
+
+def test_search_sweep_over_an_empty_room_shows_nobody(swept):
+    empty = [r for r, t in swept if t["person_bbox"] is None]
+    assert len(empty) > 300
+    phantoms = [r.human.frame for r in empty if r.human.detected]
+    assert phantoms == [], phantoms
+
+
+def test_person_found_after_the_sweep(swept):
+    later = [(r, t) for r, t in swept[int(13.0 * 30):] if t["person_bbox"] is not None]
+    assert len(later) > 60
+    ious = np.array([iou(r.human.bbox, t["person_bbox"]) if r.human.detected else 0.0 for r, t in later])
+    assert np.mean(ious >= 0.5) >= 0.95, np.percentile(ious, [5, 50])
