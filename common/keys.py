@@ -36,6 +36,11 @@ class KeySpace:
         return self._k("motion/estop")
 
     @property
+    def motion_head(self) -> str:
+        """JSON HeadPose: the head's measured pan and tilt, at ``motion.head_pose_rate_hz``."""
+        return self._k("motion/head")
+
+    @property
     def sensing_human(self) -> str:
         return self._k("sensing/human")
 

@@ -37,6 +37,7 @@ from motion_cpu.behaviour.search import SearchBehaviour
 from motion_cpu.behaviour.segmentation import GestureSegmenter
 from motion_cpu.diagnostics import DIAGNOSTICS
 from motion_cpu.events import EventSink
+from motion_cpu.head_pose import BaseYaw, HeadPosePublisher
 from motion_cpu.learning.knowledge_base import KnowledgeBase
 from motion_cpu.learning.learner import ImitationLearner
 from motion_cpu.operator_keys import OperatorKeys
@@ -72,6 +73,12 @@ class Motion:
         self.arbiter = Arbiter()
         self.driver = ServoDriver(self.bus, cfg.can, self.arbiter, emit=self.emit).start()
         stack.callback(self.driver.close)
+        if cfg.motion.head_pose_rate_hz > 0:
+            head = HeadPosePublisher(self.session, self.keys.motion_head, self.driver.head_pose,
+                                     self.driver.wheel_velocities,
+                                     BaseYaw(cfg.search.wheel_radius_m, cfg.search.wheel_track_m),
+                                     cfg.motion.head_pose_rate_hz)
+            stack.callback(head.close)
         self.ctx = BehaviourContext(self.arbiter, self.driver.measured, self.emit, time.monotonic)
         self.coordinator = self._behaviours(cfg)
         stack.callback(self.coordinator.close)

@@ -24,12 +24,12 @@ from sensing_cpu.view_turn import ViewTurn, dense_shift
 STILL_AFTER, STILL_PX = 5, 0.05
 #: ... and is then checked every STILL_CHECK_EVERY-th frame.
 STILL_CHECK_EVERY = 3
-#: A fitted turn further than this from the predicted one (px) is checked against the frame, pixel by pixel.
-CHECK_PX = 1.5
 #: The dense refinement may move a corner fit by at most this much (px).
 REFINE_PX = 2.0
 #: ... and one it refined to at least this correlation is sure, however few corners there were.
 MATCH_SURE = 0.9
+#: Share of the gap the head-to-memory offset closes per sure frame with the head still.
+HEAD_OFFSET_RATE = 0.2
 #: While the view turns, a fit agreed by fewer than this many times ``view_min_points`` corners is unsure.
 UNSURE_POINTS = 2
 
@@ -58,6 +58,9 @@ class HumanSearch:
         self.relearns = 0
         #: Times the panorama was turned about the vertical to keep the view inside it (wide pans, base turns).
         self.recentres = 0
+        #: Azimuth the panorama has been rolled by in all (rad): ``pose[0] + rolled_rad`` is the azimuth
+        #: relative to where the memory began.
+        self.rolled_rad = 0.0
         #: Frames passed over because the view turned and too few corners said where to (see ``unsure``).
         self.unsure_frames = 0
         #: True when the last frame's view turn was not trusted: nobody was reported, nothing learnt.
@@ -65,6 +68,8 @@ class HumanSearch:
         #: ECC correlation of the memory with the last frame the view turn was refined on.
         self.match = 1.0
         self._refined = False
+        self._head_offset: np.ndarray | None = None  # memory pose minus head pose
+        self._last_head: Pose | None = None
         #: The moving regions of the last frame (0/1, image pixels).
         self.foreground: np.ndarray | None = None
         #: The person's region of the foreground (0/1, image pixels), None when no person was found.
@@ -89,15 +94,19 @@ class HumanSearch:
     def reset(self) -> None:
         self.canvas = None
 
-    def _start(self, rgb: np.ndarray) -> None:
+    def _start(self, rgb: np.ndarray, head: Pose | None = None) -> None:
         h, w = rgb.shape[:2]
         if self._sphere is None or (self._sphere.width, self._sphere.height) != (w, h):
-            margin = self.cfg.pan_memory_margin if self.cfg.follow_view else 0.0
-            self._sphere = Sphere(w, h, self.cfg.camera_hfov_deg, margin)
+            margin = self.cfg.tilt_memory_margin if self.cfg.follow_view else 0.0
+            self._sphere = Sphere(w, h, self.cfg.camera_hfov_deg, margin, around=self.cfg.follow_view)
             self._turner = ViewTurn(self._sphere, self.cfg.view_min_points)
         self.canvas = np.zeros((*self._sphere.shape, 3), np.float32)
         self.known = np.zeros(self._sphere.shape, np.uint8)
         self.pose, self._maps_pose, self._pano_pose = (0.0, 0.0), None, None
+        self.rolled_rad = 0.0
+        # The memory begins at pose (0, 0) wherever the head looks now.
+        self._head_offset = None if head is None else -np.array(head, dtype=float)
+        self._last_head = head
         self.foreground = np.zeros((h, w), np.uint8)
         self._velocity = np.zeros(2)
         self._prev_grey = ViewTurn.grey(rgb)
@@ -119,25 +128,28 @@ class HumanSearch:
 
     def _look_or_recentre(self, pose: Pose) -> Pose | None:
         """``_look(pose)``; if that leaves the panorama, turn the panorama about the vertical so ``pose`` looks
-        at its middle (what falls off is forgotten) and look again. The pose looked at, None if still outside.
+        at its middle and look again. The pose looked at, None if still outside (tilted off it).
 
-        A shift in azimuth is a rotation of the room about the vertical, so the memory stays exact;
-        ``self.pose`` moves with it.
+        A panorama all around turns exactly (its columns are a whole turn); ``self.pose`` moves with it.
         """
         if self._look(pose):
             return pose
-        columns = int(round(pose[0] * self._sphere.f))
+        columns = int(round(pose[0] * self._sphere.fa))
         if abs(columns) < 1:
             return None
         self.canvas = np.roll(self.canvas, -columns, axis=1)
         self.known = np.roll(self.known, -columns, axis=1)
-        gone = slice(self.known.shape[1] - columns, None) if columns > 0 else slice(None, -columns)
-        self.canvas[:, gone] = 0.0
-        self.known[:, gone] = 0
-        turn = columns / self._sphere.f
+        if not self._sphere.around:  # what rolled round from the far side is not that part of the room
+            gone = slice(self.known.shape[1] - columns, None) if columns > 0 else slice(None, -columns)
+            self.canvas[:, gone] = 0.0
+            self.known[:, gone] = 0
+        turn = columns / self._sphere.fa
         self.pose = (self.pose[0] - turn, self.pose[1])
+        if self._head_offset is not None:
+            self._head_offset[0] -= turn
         self._maps_pose = self._pano_pose = None
         self.recentres += 1
+        self.rolled_rad += turn
         pose = (pose[0] - turn, pose[1])
         return pose if self._look(pose) else None
 
@@ -168,19 +180,33 @@ class HumanSearch:
             self._region(self.canvas)[unseen] = frame_p[unseen]
             known[unseen] = 1
 
-    def _follow_view(self, grey: np.ndarray, person: np.ndarray | None) -> bool:
-        """Turn the view to where the head now looks; False when it would leave the panorama."""
+    def _follow_view(self, grey: np.ndarray, person: np.ndarray | None, head: Pose | None) -> bool:
+        """Turn the view to where the head now looks; False when it would leave the panorama.
+
+        The prediction is the head's measured pose when there is one (plus the offset between the two,
+        learnt while the head stands still: the start, a base turn), else the last turn repeated; the
+        image then says where exactly, and where it cannot, the head's pose is taken (unsure).
+        """
         self.view_turn = (0.0, 0.0)
         self.unsure = self._refined = False
         if not self.cfg.follow_view:
             return True
-        if self._still_frames >= STILL_AFTER and self._still_frames % STILL_CHECK_EVERY:
+        prior, head_still = None, False
+        if head is not None:
+            if self._head_offset is None:
+                self._head_offset = np.array(self.pose) - np.array(head)
+            prior = (head[0] + self._head_offset[0], head[1] + self._head_offset[1])
+            head_still = self._last_head is not None and \
+                np.hypot(head[0] - self._last_head[0], head[1] - self._last_head[1]) * self._sphere.f < STILL_PX
+            self._last_head = head
+        if self._still_frames >= STILL_AFTER and self._still_frames % STILL_CHECK_EVERY and (prior is None or head_still):
             # A still view is checked every few frames only: the fit is against the memory, so a turn
             # that starts between two checks is caught whole at the next one (deep pyramid).
             self._still_frames += 1
             self._prev_grey = grey
             return True
-        predicted = self._look_or_recentre((self.pose[0] + self._velocity[0], self.pose[1] + self._velocity[1]))
+        guess = prior if prior is not None else (self.pose[0] + self._velocity[0], self.pose[1] + self._velocity[1])
+        predicted = self._look_or_recentre(guess)
         if predicted is None:
             return False
         # Corners only where the memory sees the room (not where the person was last frame).
@@ -193,17 +219,21 @@ class HumanSearch:
             new = self._turner.turn(ViewTurn.grey(cv2.convertScaleAbs(self._render())), grey,
                                     np.ones_like(keep), self.pose)
         prev, self._prev_grey = self._prev_grey, grey
-        if new is None:
+        if new is None and prior is None:
             # The person hides the room: follow what stood still from the last frame instead.
-            guess = (-self._velocity[0] * self._sphere.f, -self._velocity[1] * self._sphere.f)
-            new = self._turner.turn(prev, grey, keep, self.pose, guess)
+            step = (-self._velocity[0] * self._sphere.f, -self._velocity[1] * self._sphere.f)
+            new = self._turner.turn(prev, grey, keep, self.pose, step)
             if new is None:  # nothing to tell by: the view stays where it was
                 self.unsure = bool(np.any(self._velocity != 0.0))
                 self._velocity[:] = 0.0
                 self._still_frames = 0
                 return self._look(self.pose)
-        if self._still_frames == 0 or np.any(self._velocity != 0.0) or new != self.pose:
-            new = self._refine(new, grey, keep)
+        told = new is not None
+        new = self._refine(new, grey, keep) if told else predicted  # nothing to tell by: the head's pose
+        weak = not told or (self._turner.points < UNSURE_POINTS * self.cfg.view_min_points
+                            and not (self._refined and self.match >= MATCH_SURE))
+        if weak and prior is not None:
+            new = predicted  # the image barely tells: the head's servos know better
         if np.hypot(new[0] - self.pose[0], new[1] - self.pose[1]) * self._sphere.f < STILL_PX:
             self._still_frames += 1
             new = self.pose  # too small to matter: keep the maps
@@ -216,8 +246,10 @@ class HumanSearch:
         self.pose = new
         self.view_turn = (float(self._velocity[0]), float(self._velocity[1]))
         # A turn told by few corners (a bare wall, blur) is not trusted to the pixel.
-        self.unsure = (self._still_frames == 0 and self._turner.points < UNSURE_POINTS * self.cfg.view_min_points
-                       and not (self._refined and self.match >= MATCH_SURE))
+        self.unsure = self._still_frames == 0 and weak
+        if head is not None and head_still and told and not self.unsure:
+            # Where the image is sure and the head stands still, the offset follows (a base turn, calibration).
+            self._head_offset += HEAD_OFFSET_RATE * (np.array(new) - np.array(head) - self._head_offset)
         return True
 
     def _refine(self, pose: Pose, grey: np.ndarray, keep: np.ndarray) -> Pose:
@@ -227,8 +259,8 @@ class HumanSearch:
         """
         start, self._refined = pose, False
         for _ in range(2):
-            if self._look_or_recentre(pose) != pose:
-                return pose
+            if not self._look(pose):
+                return start
             memory = ViewTurn.grey(cv2.convertScaleAbs(self._render()))
             seen = cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST) & keep
             found = dense_shift(memory, grey, seen)
@@ -244,34 +276,29 @@ class HumanSearch:
         self._refined = True
         return pose
 
-    def _better_of(self, fitted: Pose, predicted: Pose, grey: np.ndarray) -> Pose:
-        """Of a fit that disagrees with the prediction and the prediction, the pose whose memory matches the frame best."""
-        def mismatch(pose: Pose) -> float:
-            if self._look_or_recentre(pose) != pose:
-                return np.inf
-            memory = ViewTurn.grey(cv2.convertScaleAbs(self._render()))
-            seen = cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST)[::2, ::2] > 0
-            return float(cv2.absdiff(memory, grey)[::2, ::2][seen].mean()) if seen.any() else np.inf
-        return fitted if mismatch(fitted) <= mismatch(predicted) else predicted
+    def update(self, rgb: np.ndarray, head: Pose | None = None) -> Person | None:
+        """Compare with the long-term memory, then let the memory learn from this frame.
 
-    def update(self, rgb: np.ndarray) -> Person | None:
-        """Compare with the long-term memory, then let the memory learn from this frame."""
+        ``head`` (azimuth, elevation) rad: where the head's servos say the camera looked, if known.
+        """
         person, self.person_mask = self.person_mask, None
         if self.canvas is None or self.foreground.shape != rgb.shape[:2]:
-            self._start(rgb)
+            self._start(rgb, head)
             return None
         grey = ViewTurn.grey(rgb)
-        if not self._follow_view(grey, person):
-            return self._relearn(rgb)
+        if not self._follow_view(grey, person, head):
+            return self._relearn(rgb, head)
         frame_p = None if self.unsure else self._frame_on_panorama(rgb)
         if frame_p is not None:
             self._seed(frame_p)
         background = self._render()
         self._follow_light(rgb, background)
         fg = self._difference(rgb, background)
+        if frame_p is None:  # not seeded: only what the memory has seen can differ from it
+            fg &= cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST)
         if cv2.countNonZero(fg) > self.cfg.relearn_fraction * fg.size:
             # The whole view changed at once (a jump the turn did not explain, the light switched): start over.
-            return self._relearn(rgb)
+            return self._relearn(rgb, head)
         if frame_p is None:
             # The view turned and the memory's place is in doubt: report nobody, learn nothing, from this frame.
             self.foreground = np.zeros_like(self.foreground)
@@ -306,10 +333,10 @@ class HumanSearch:
         cu, cv_ = centroids[best]
         return Person([float(x), float(y), float(w), float(h)], [float(cu) + 0.5, float(cv_) + 0.5], a)
 
-    def _relearn(self, rgb: np.ndarray) -> None:
+    def _relearn(self, rgb: np.ndarray, head: Pose | None = None) -> None:
         """Start the memory over from this frame (nothing is reported for it)."""
         self.relearns += 1
-        self._start(rgb)
+        self._start(rgb, head)
         return None
 
     def _follow_light(self, rgb: np.ndarray, background: np.ndarray) -> None:

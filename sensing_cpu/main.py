@@ -16,9 +16,10 @@ from common.cli.flags import add_common_flags
 from common.cli.process import beat, load_or_die, run_process
 from common.config import Config
 from common.keys import KeySpace
-from common.messages import SensingState
+from common.messages import HeadPose, SensingState
 from common.zenoh_session import Inbox, open_session
 from sensing_cpu import debug_overlay
+from sensing_cpu.head_prior import HeadPrior
 from sensing_cpu.pipeline import SensingPipeline
 from sensing_cpu.sources import SourceContext, open_source
 from sensing_cpu.stats import StageTimer
@@ -46,6 +47,9 @@ class Sensing:
         self.queryable = self.session.declare_queryable(self.keys.sensing_state, self._on_state_query)
         self.token = self.session.liveliness().declare_token(self.keys.alive("sensing"))
         self.camera_ok = True
+        self.head = HeadPrior(cfg.sensing.head_pose_lag_s)
+        if cfg.sensing.use_head_pose:
+            self.inbox.subscribe(self.session, self.keys.motion_head, HeadPose.decode, self.head.add)
 
     def state(self) -> SensingState:
         frames, fps, stage_ms = self.timer.snapshot()
@@ -53,7 +57,9 @@ class Sensing:
         human = self.pipeline.human
         return SensingState(camera=self.cfg.sensing.camera, camera_ok=ok, frames=frames, fps=fps,
                             drops=self.source.drops, stage_ms=stage_ms, rejected_messages=self.inbox.total_rejected,
-                            detail={"source": self.source.describe(), "background_relearns": human.relearns},
+                            detail={"source": self.source.describe(), "background_relearns": human.relearns,
+                                    "background_recentres": human.recentres, "unsure_frames": human.unsure_frames,
+                                    "head_poses": self.head.received},
                             stamp=time.time())
 
     def _on_state_query(self, query) -> None:
@@ -70,7 +76,7 @@ class Sensing:
                     return
                 self._watch_camera()
                 continue
-            result = self.pipeline.process(frame)
+            result = self.pipeline.process(frame, self.head.now())
             self.human_pub.put(result.human.encode())
             self.hand_pub.put(result.hand.encode())
             if self.debug_pub is not None:

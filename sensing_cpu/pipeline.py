@@ -34,11 +34,12 @@ class SensingPipeline:
             self.hand = HandTracker(self.cfg, self.ga_cfg, width, height)
         return self.hand
 
-    def process(self, frame: CameraFrame) -> FrameResult:
+    def process(self, frame: CameraFrame, head: tuple[float, float] | None = None) -> FrameResult:
+        """One frame; ``head`` (azimuth, elevation) rad is where the head's servos say the camera looked."""
         image = np.ascontiguousarray(frame.image)
         h, w = image.shape[:2]
         t0 = time.perf_counter()
-        person = self.human.update(image)
+        person = self.human.update(image, head)
         t1 = time.perf_counter()
         tracked = self._tracker_for(w, h).track(image, person, self.human.foreground, self.human.person_mask)
         t2 = time.perf_counter()

@@ -26,19 +26,27 @@ def rotation(pose: Pose) -> np.ndarray:
 
 
 class Sphere:
-    """Maps between a ``width`` x ``height`` view at a pose and a panorama ``margin`` views wider each side."""
+    """Maps between a ``width`` x ``height`` view at a pose and a panorama ``margin`` view heights taller each side.
 
-    def __init__(self, width: int, height: int, hfov_deg: float, margin: float) -> None:
+    ``around``: the panorama covers the whole circle of azimuth (its columns are a whole turn, so
+    rolling it is an exact turn of the room); else it is ``margin`` view widths wider each side.
+    """
+
+    def __init__(self, width: int, height: int, hfov_deg: float, margin: float, around: bool = True) -> None:
         self.width, self.height = width, height
         self.f = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
         self.cx, self.cy = width / 2.0, height / 2.0
-        mx, my = int(margin * width), int(margin * height)
+        my = int(margin * height)
+        columns = int(round(2.0 * math.pi * self.f)) if around else width + 2 * int(margin * width)
+        self.around = around
         #: (rows, columns) of the panorama.
-        self.shape = (height + 2 * my, width + 2 * mx)
+        self.shape = (height + 2 * my, columns)
+        #: Panorama columns per radian of azimuth (a whole turn is a whole number of columns when ``around``).
+        self.fa = columns / (2.0 * math.pi) if around else self.f
         self._centre = (self.shape[1] / 2.0, self.shape[0] / 2.0)  # panorama coordinates of pose (0, 0)
         j, i = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
         self._rays = self.rays(np.stack([j, i], axis=-1))  # (h, w, 3) camera rays of the view's pixels
-        az = (np.arange(self.shape[1]) + 0.5 - self._centre[0]) / self.f
+        az = (np.arange(self.shape[1]) + 0.5 - self._centre[0]) / self.fa
         el = (np.arange(self.shape[0]) + 0.5 - self._centre[1]) / self.f
         # (rows, columns, 3) room rays of the panorama's pixels, float32: made once.
         self._room = np.stack([np.cos(el)[:, None] * np.sin(az)[None, :],
@@ -62,7 +70,7 @@ class Sphere:
         w = self._rays @ rotation(pose).T
         az = np.arctan2(w[..., 0], w[..., 2])
         el = np.arctan2(w[..., 1], np.hypot(w[..., 0], w[..., 2]))
-        return ((self._centre[0] + self.f * az - 0.5).astype(np.float32),
+        return ((self._centre[0] + self.fa * az - 0.5).astype(np.float32),
                 (self._centre[1] + self.f * el - 0.5).astype(np.float32))
 
     @staticmethod
@@ -73,8 +81,10 @@ class Sphere:
                 int(math.ceil(mx.max())) + 1, int(math.ceil(my.max())) + 1)
 
     def contains(self, rect: tuple[int, int, int, int]) -> bool:
+        """The rectangle lies inside the panorama (and does not wrap round its seam, which spans it all)."""
         x0, y0, x1, y1 = rect
-        return x0 >= 0 and y0 >= 0 and x1 <= self.shape[1] and y1 <= self.shape[0]
+        return (x0 >= 0 and y0 >= 0 and x1 <= self.shape[1] and y1 <= self.shape[0]
+                and (not self.around or x1 - x0 < self.shape[1] // 2))
 
     def panorama_maps(self, pose: Pose, rect: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For each panorama pixel of ``rect``, where in the view it lies (x, y maps) and 1 where inside the view."""

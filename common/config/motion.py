@@ -22,6 +22,8 @@ class MotionConfig:
     state_period_s: float = 0.5
     #: The arm that reproduces what the person shows (the person's right hand -> this arm, mirrored).
     imitation_arm: str = "right"
+    #: Rate of hubot/motion/head (the head's measured pan and tilt, sensing's prior for its memory); 0 = off (Hz).
+    head_pose_rate_hz: float = 50.0
 
     def __post_init__(self) -> None:
         s = "motion"
@@ -30,3 +32,4 @@ class MotionConfig:
         f.text(s, "data_dir", self.data_dir)
         f.number(s, "state_period_s", self.state_period_s, lo=0.05, hi=60.0)
         f.choice(s, "imitation_arm", self.imitation_arm, ("right", "left"))
+        f.number(s, "head_pose_rate_hz", self.head_pose_rate_hz, lo=0.0, hi=500.0)

@@ -45,10 +45,14 @@ class SensingConfig:
     follow_view: bool = True
     #: Horizontal field of view of the camera (deg): the memory is a panorama at this focal length (px per rad).
     camera_hfov_deg: float = 60.0
-    #: The memory extends this many image widths/heights beyond the view on each side (head pan/tilt).
-    pan_memory_margin: float = 1.0
-    #: Fewest room corners that must agree on the image shift; fewer: the view is taken as still.
+    #: The memory (all round in azimuth) extends this many image heights above and below the view (head tilt).
+    tilt_memory_margin: float = 1.0
+    #: Fewest room corners that must agree on the view's turn; fewer: the view is taken as still.
     view_min_points: int = 4
+    #: Turn the memory with the head's measured pose (hubot/motion/head) where the image cannot tell.
+    use_head_pose: bool = True
+    #: The frame being processed was taken this long before: the head pose is looked up that far back (s).
+    head_pose_lag_s: float = 0.03
     # --- hand search ---
     #: Search for the glove only when a person is detected (false: in the whole image).
     hand_requires_person: bool = True
@@ -101,8 +105,10 @@ class SensingConfig:
         f.number(s, "relearn_fraction", self.relearn_fraction, lo=0.0, hi=1.0, lo_open=True)
         f.bool_(s, "follow_view", self.follow_view)
         f.number(s, "camera_hfov_deg", self.camera_hfov_deg, lo=10.0, hi=170.0)
-        f.number(s, "pan_memory_margin", self.pan_memory_margin, lo=0.0, hi=4.0)
+        f.number(s, "tilt_memory_margin", self.tilt_memory_margin, lo=0.0, hi=4.0)
         f.number(s, "view_min_points", self.view_min_points, lo=1, hi=1000, integer=True)
+        f.bool_(s, "use_head_pose", self.use_head_pose)
+        f.number(s, "head_pose_lag_s", self.head_pose_lag_s, lo=0.0, hi=1.0)
         f.bool_(s, "hand_requires_person", self.hand_requires_person)
         f.bool_(s, "glove_needs_motion", self.glove_needs_motion)
         f.number(s, "person_margin", self.person_margin, lo=0.0, hi=2.0)

@@ -1,9 +1,10 @@
-"""Messages of the motion process: the mode word, the e-stop word, state and events."""
+"""Messages of the motion process: the mode word, the e-stop word, state, events and the head pose."""
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 from common.errors import MessageError
 from common.messages._json import JsonMessage
@@ -39,6 +40,29 @@ def parse_mode(payload: bytes | str) -> str:
 def parse_estop(payload: bytes | str) -> str:
     """The word put on hubot/motion/estop."""
     return _word(payload, ESTOP_WORDS, "estop")
+
+
+@dataclass
+class HeadPose(JsonMessage):
+    """The head's measured pan and tilt (hubot/motion/head), from its servos' states: where the camera looks."""
+
+    pan_rad: float
+    tilt_rad: float
+    #: The base's turn since motion started, from the wheels' measured speeds (rad, + left); wraps at +-pi.
+    base_yaw_rad: float = 0.0
+    #: How old the older of the two servo states was when this was sent (s).
+    age_s: float = 0.0
+    stamp: float = field(default_factory=time.time)
+
+    #: Anything further out than this is not a head pose (rad).
+    LIMIT_RAD: ClassVar[float] = math.pi
+
+    def validate(self) -> None:
+        for name in ("pan_rad", "tilt_rad", "base_yaw_rad"):
+            if abs(getattr(self, name)) > self.LIMIT_RAD:
+                raise MessageError(f"HeadPose: {name}={getattr(self, name)} is beyond +-pi")
+        if not 0.0 <= self.age_s <= 60.0:
+            raise MessageError(f"HeadPose: age_s={self.age_s} is not within [0, 60] s")
 
 
 @dataclass

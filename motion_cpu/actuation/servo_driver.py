@@ -22,7 +22,7 @@ from common.can import protocol as proto
 from common.can.io import FixedRateLoop, Receiver, Sender
 from common.config.network import CanConfig
 from common.errors import CanFrameError
-from common.joints import JOINTS, NEUTRAL_POSE_RAD, WHEELS
+from common.joints import BY_NAME, JOINTS, NEUTRAL_POSE_RAD, WHEELS
 from common.ratelimit import RateLimitedLog
 from motion_cpu.actuation import bus_watch as bw
 from motion_cpu.actuation.bus_watch import EventLimiter, JointHealth
@@ -389,6 +389,20 @@ class ServoDriver:
         """Last reported position of each joint (None before its first JointState)."""
         with self._lock:
             return {j.name: self.health[j.node_id].position_rad for j in JOINTS}
+
+    def head_pose(self, now_s: float) -> tuple[float, float, float] | None:
+        """(pan, tilt, age of the older state in s) from the head servos' last states; None before both reported."""
+        with self._lock:
+            pan, tilt = (self.health[BY_NAME[n].node_id] for n in ("head_pan", "head_tilt"))
+            if pan.position_rad is None or tilt.position_rad is None or pan.last_state_s is None \
+                    or tilt.last_state_s is None:
+                return None
+            return pan.position_rad, tilt.position_rad, max(0.0, now_s - min(pan.last_state_s, tilt.last_state_s))
+
+    def wheel_velocities(self) -> dict[str, float | None]:
+        """Last reported velocity of each wheel (rad/s; None before its first state)."""
+        with self._lock:
+            return {w.name: self.health[w.node_id].velocity_rad_s for w in WHEELS}
 
     def joints_report(self, now_s: float) -> dict[str, dict]:
         """Per-joint health for hubot/motion/state (the joint servos; wheels in ``wheels_report``)."""

@@ -56,16 +56,16 @@ def test_glove_tracked_while_the_head_pans(panned):
 
 
 def test_pan_is_followed_not_relearnt(sequence):
-    """No relearn during the sweep; a memory no wider than the view (nothing to follow on) relearns again and again."""
+    """No relearn during the sweep; a memory that does not follow the view relearns again and again."""
     frames = sequence("pan", 900, head=sweep)
     search = HumanSearch(SensingConfig())
     for _, img, _ in frames:
         search.update(img)
     assert search.relearns == 0
-    fixed = HumanSearch(SensingConfig(pan_memory_margin=0.0))
+    fixed = HumanSearch(SensingConfig(follow_view=False))
     for _, img, _ in frames:
         fixed.update(img)
-    assert fixed.relearns >= 10, fixed.relearns
+    assert fixed.relearns >= 2, fixed.relearns
 
 
 def test_person_standing_a_minute_is_not_absorbed(sequence):

@@ -16,23 +16,23 @@ W, H, HFOV_DEG = 160, 120, 60.0
 def room_by_direction(sphere: Sphere) -> np.ndarray:
     """A panorama painted smoothly by azimuth and elevation."""
     rows, cols = sphere.shape
-    x = (np.arange(cols) + 0.5 - cols / 2) / sphere.f
+    x = (np.arange(cols) + 0.5 - cols / 2) / sphere.fa
     y = (np.arange(rows) + 0.5 - rows / 2) / sphere.f
     a, e = np.meshgrid(x, y)
     grey = 127 + 50 * np.sin(a * 9) + 40 * np.sin(e * 11 + 1.0) + 20 * np.sin((a + e) * 23)
     return np.repeat(grey[..., None], 3, axis=2).astype(np.float32)
 
 
-def camera_image(sphere: Sphere, pano: np.ndarray, pose, pano_shape=None) -> np.ndarray:
+def camera_image(sphere: Sphere, pano: np.ndarray, pose) -> np.ndarray:
     """What a camera turned to ``pose`` sees: each pixel's ray, turned into the room, looked up by direction."""
     j, i = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
     ray = np.stack([(j + 0.5 - W / 2) / sphere.f, (i + 0.5 - H / 2) / sphere.f, np.ones_like(j)], -1) @ rotation(pose).T
     a = np.arctan2(ray[..., 0], ray[..., 2])
     e = np.arctan2(ray[..., 1], np.hypot(ray[..., 0], ray[..., 2]))
-    rows, cols = pano_shape or sphere.shape
-    mx = (cols / 2 + sphere.f * a - 0.5).astype(np.float32)
+    rows, cols = sphere.shape
+    mx = (cols / 2 + sphere.fa * a - 0.5).astype(np.float32)
     my = (rows / 2 + sphere.f * e - 0.5).astype(np.float32)
-    return cv2.remap(pano, mx, my, cv2.INTER_LINEAR)
+    return cv2.remap(pano, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
 
 
 def test_a_view_at_any_pan_and_tilt_is_the_panorama_turned():
@@ -62,14 +62,14 @@ def test_panorama_maps_invert_the_view_maps():
         assert math.hypot(back_u - j, back_v - i) < 0.1, (j, i, back_u, back_v)
 
 
-def test_a_wide_pan_turns_the_panorama_instead_of_relearning():
-    """Panning past the panorama's edge turns it about the vertical: nothing relearnt, nobody seen in a still room."""
+def test_a_turn_past_half_a_circle_rolls_the_panorama_instead_of_relearning():
+    """Turning 3.6 rad (a base turn, say) rolls the all-round panorama: nothing relearnt, nobody seen in a still room."""
     sphere = Sphere(W, H, HFOV_DEG, 1.0)
-    pano = room_by_direction(Sphere(W, H, HFOV_DEG, 2.0))  # a room wider than one memory
+    pano = room_by_direction(sphere)  # whole-number frequencies: the painted room closes on itself
     search = HumanSearch(SensingConfig())
     seen = []
-    for k in range(90):  # 0 .. 1.78 rad to the right at 0.02 rad a frame, slightly tilted
-        image = np.clip(camera_image(sphere, pano, (0.02 * k, -0.1), pano_shape=pano.shape[:2]), 0, 255).astype(np.uint8)
+    for k in range(90):  # 0 .. 3.6 rad to the right at 0.04 rad a frame, slightly tilted
+        image = np.clip(camera_image(sphere, pano, (0.04 * k, -0.1)), 0, 255).astype(np.uint8)
         seen.append(search.update(image))
     assert search.relearns == 0 and search.recentres >= 1
     assert all(p is None for p in seen)

@@ -1,0 +1,66 @@
+"""The head's measured pose from hubot/motion/head, kept for a moment and looked up by arrival time.
+
+Human search turns its panorama memory with it: where the image alone cannot tell (a bare wall,
+blur, the person filling the view) the servos still can. Pan + left is the azimuth - right in
+image terms (base yaw added); tilt + down is the elevation. An azimuth that wraps past +-pi with
+the base's yaw is unwrapped against the pose before it.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+import threading
+import time
+from collections import deque
+
+from common.messages import HeadPose
+
+#: Poses older than this are gone; a look-up with nothing this recent returns None (s).
+KEEP_S = 1.0
+STALE_S = 0.25
+
+
+class HeadPrior:
+    """Thread-safe history of (arrival time, azimuth, elevation); ``at(t)`` interpolates."""
+
+    def __init__(self, lag_s: float, clock=time.monotonic) -> None:
+        self.lag_s, self._clock = lag_s, clock
+        self._lock = threading.Lock()
+        self._poses: deque[tuple[float, float, float]] = deque()
+        self.received = 0
+        self._last_azimuth: float | None = None
+
+    def add(self, pose: HeadPose) -> None:
+        """One pose as it arrives (its age is taken off its arrival time)."""
+        t = self._clock() - pose.age_s
+        with self._lock:
+            if self._poses and t < self._poses[-1][0]:
+                return  # out of order: the newer one stands
+            azimuth = -(pose.pan_rad + pose.base_yaw_rad)
+            if self._last_azimuth is not None:
+                azimuth = self._last_azimuth + math.remainder(azimuth - self._last_azimuth, 2.0 * math.pi)
+            self._last_azimuth = azimuth
+            # The camera's azimuth in the room: head pan on top of the base's turn (both + left).
+            self._poses.append((t, azimuth, pose.tilt_rad))
+            while self._poses and self._poses[0][0] < t - KEEP_S:
+                self._poses.popleft()
+            self.received += 1
+
+    def now(self) -> tuple[float, float] | None:
+        """Where the camera looked ``lag_s`` ago (when the frame being processed was taken); None if unknown."""
+        return self.at(self._clock() - self.lag_s)
+
+    def at(self, t: float) -> tuple[float, float] | None:
+        with self._lock:
+            poses = list(self._poses)
+        if not poses or t - poses[-1][0] > STALE_S:
+            return None
+        times = [p[0] for p in poses]
+        i = bisect.bisect_left(times, t)
+        if i == 0:
+            return poses[0][1], poses[0][2]
+        if i >= len(poses):
+            return poses[-1][1], poses[-1][2]
+        (t0, a0, e0), (t1, a1, e1) = poses[i - 1], poses[i]
+        w = (t - t0) / (t1 - t0) if t1 > t0 else 1.0
+        return a0 + w * (a1 - a0), e0 + w * (e1 - e0)
