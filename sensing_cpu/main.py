@@ -26,6 +26,8 @@ from sensing_cpu.stats import StageTimer
 
 log = logging.getLogger("hubot.sensing")
 READ_TIMEOUT_S = 0.2
+#: Camera sources that ride on the robot's head (a video file's frames are not the live head's).
+HEAD_CAMERAS = ("sim", "device")
 
 
 class Sensing:
@@ -48,7 +50,7 @@ class Sensing:
         self.token = self.session.liveliness().declare_token(self.keys.alive("sensing"))
         self.camera_ok = True
         self.head = HeadPrior(cfg.sensing.head_pose_lag_s)
-        if cfg.sensing.use_head_pose:
+        if cfg.sensing.use_head_pose and cfg.sensing.camera.partition(":")[0] in HEAD_CAMERAS:
             self.inbox.subscribe(self.session, self.keys.motion_head, HeadPose.decode, self.head.add)
 
     def state(self) -> SensingState:

@@ -49,7 +49,8 @@ class SensingConfig:
     tilt_memory_margin: float = 1.0
     #: Fewest room corners that must agree on the view's turn; fewer: the view is taken as still.
     view_min_points: int = 4
-    #: Turn the memory with the head's measured pose (hubot/motion/head) where the image cannot tell.
+    #: Turn the memory with the head's measured pose (hubot/motion/head) where the image cannot tell
+    #: (``sim`` and ``device:`` cameras only; off when the frames are replayed on Zenoh).
     use_head_pose: bool = True
     #: The frame being processed was taken this long before: the head pose is looked up that far back (s).
     head_pose_lag_s: float = 0.03

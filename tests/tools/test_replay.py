@@ -66,7 +66,9 @@ def test_a_replayed_session_gives_the_same_recognition(first_demo, tmp_path):
     try:
         procs.append(Proc("canbus", ["-m", "common.can.bridge", *flags]))
         procs[-1].wait_line("serving", 30)
-        procs.append(Proc("motion", ["-m", "motion_cpu.main", *flags, "--mode", "imitation"]))
+        # The head's pose comes from the recording with the frames (the live head is not the camera's).
+        procs.append(Proc("motion", ["-m", "motion_cpu.main", *flags, "--mode", "imitation",
+                                     "--set", "motion.head_pose_rate_hz=0"]))
         procs[-1].wait_line("hubot-motion: up", 30)
         # Only the servo bank: no camera, no person; the camera frames come from the recording.
         procs.append(Proc("sim", ["-m", "sim.main", *flags, "--no-camera", "--set", "sim.person_enabled=false"]))
@@ -74,11 +76,16 @@ def test_a_replayed_session_gives_the_same_recognition(first_demo, tmp_path):
         procs.append(Proc("sensing", ["-m", "sensing_cpu.main", *flags]))
         procs[-1].wait_line("hubot-sensing: up", 60)
         replay = subprocess.run([sys.executable, "-m", "hubot.cli", "replay", str(first_demo.recording),
-                                 "--keys", "sim/camera", "--connect", f"tcp/127.0.0.1:{zport}"],
+                                 "--keys", "sim/camera", "motion/head", "--connect", f"tcp/127.0.0.1:{zport}"],
                                 capture_output=True, text=True, timeout=180, cwd=REPO, stdin=subprocess.DEVNULL)
         assert replay.returncode == 0, replay.stderr
-        wait_for(lambda: sum(e["type"] == "trial" for e in list(events)) >= len(live_map), 60,
-                 "as many trials as the live session had")
+        try:
+            wait_for(lambda: sum(e["type"] == "trial" for e in list(events)) >= len(live_map), 60,
+                     "as many trials as the live session had")
+        except AssertionError as err:
+            with lock:
+                got = _mapping(list(events), names)
+            raise AssertionError(f"{err}: live {live_map}, replayed {got}") from None
         with lock:
             replayed_map = _mapping(list(events), names)
     finally:
