@@ -28,6 +28,10 @@ STILL_CHECK_EVERY = 3
 REFINE_PX = 2.0
 #: ... and one it refined to at least this correlation is sure, however few corners there were.
 MATCH_SURE = 0.9
+#: A still view is checked at once when the head's pose says it moved further than this (px).
+HEAD_MOVED_PX = 1.0
+#: In an unsure frame, a region is the tracked person when it overlaps their last box by this much.
+KEEP_OVERLAP = 0.5
 #: Share of the gap the head-to-memory offset closes per sure frame with the head still.
 HEAD_OFFSET_RATE = 0.2
 #: While the view turns, a fit agreed by fewer than this many times ``view_min_points`` corners is unsure.
@@ -41,6 +45,15 @@ class Person:
     bbox: list[float]
     centroid: list[float]
     area_px: int
+
+
+def _overlap(a: list[float], b: list[float]) -> float:
+    """Intersection over the smaller of two [x, y, w, h] boxes."""
+    w = min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0])
+    h = min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1])
+    if w <= 0 or h <= 0:
+        return 0.0
+    return w * h / max(min(a[2] * a[3], b[2] * b[3]), 1e-9)
 
 
 class HumanSearch:
@@ -68,6 +81,7 @@ class HumanSearch:
         #: ECC correlation of the memory with the last frame the view turn was refined on.
         self.match = 1.0
         self._refined = False
+        self._tracked: Person | None = None  # the person reported last frame
         self._head_offset: np.ndarray | None = None  # memory pose minus head pose
         self._last_head: Pose | None = None
         #: The moving regions of the last frame (0/1, image pixels).
@@ -104,6 +118,7 @@ class HumanSearch:
         self.known = np.zeros(self._sphere.shape, np.uint8)
         self.pose, self._maps_pose, self._pano_pose = (0.0, 0.0), None, None
         self.rolled_rad = 0.0
+        self._tracked = None
         # The memory begins at pose (0, 0) wherever the head looks now.
         self._head_offset = None if head is None else -np.array(head, dtype=float)
         self._last_head = head
@@ -199,7 +214,9 @@ class HumanSearch:
             head_still = self._last_head is not None and \
                 np.hypot(head[0] - self._last_head[0], head[1] - self._last_head[1]) * self._sphere.f < STILL_PX
             self._last_head = head
-        if self._still_frames >= STILL_AFTER and self._still_frames % STILL_CHECK_EVERY and (prior is None or head_still):
+        head_moved = prior is not None and \
+            np.hypot(prior[0] - self.pose[0], prior[1] - self.pose[1]) * self._sphere.f > HEAD_MOVED_PX
+        if self._still_frames >= STILL_AFTER and self._still_frames % STILL_CHECK_EVERY and not head_moved:
             # A still view is checked every few frames only: the fit is against the memory, so a turn
             # that starts between two checks is caught whole at the next one (deep pyramid).
             self._still_frames += 1
@@ -300,14 +317,22 @@ class HumanSearch:
             # The whole view changed at once (a jump the turn did not explain, the light switched): start over.
             return self._relearn(rgb, head)
         if frame_p is None:
-            # The view turned and the memory's place is in doubt: report nobody, learn nothing, from this frame.
-            self.foreground = np.zeros_like(self.foreground)
+            # The view turned and the memory's place is in doubt: learn nothing from this frame, and report
+            # only the person already tracked (a region that overlaps their last box), never a new one.
             self.unsure_frames += 1
-            return None
+            self.foreground = fg
+            person = self._largest(fg)
+            if person is None or self._tracked is None or _overlap(person.bbox, self._tracked.bbox) < KEEP_OVERLAP:
+                self.foreground, self.person_mask = np.zeros_like(fg), None
+                self._tracked = None
+                return None
+            self._tracked = person
+            return person
         self.background = background
         self._learn(frame_p, fg)
         self.foreground = fg
-        return self._largest(fg)
+        self._tracked = self._largest(fg)
+        return self._tracked
 
     def _difference(self, rgb: np.ndarray, background: np.ndarray) -> np.ndarray:
         """Pixels further than the threshold from every memory value around them (3x3: resampling, sub-pixel turns)."""

@@ -2,8 +2,8 @@
 
 A gesture starts when the hand starts moving and ends when it has rested, or been out of
 view, for ``rest_s``; one that is too short or too small is dropped. A stream joined while
-the hand is already moving (a restarted process, a resumed feed) waits for the hand to rest
-or leave view first, so a gesture is never cut in from its middle. Pure: the caller feeds
+the hand is already moving (a restarted process, a resumed feed) waits for the hand to rest,
+or to be out of view, for ``rest_s`` first, so a gesture is never cut in from its middle. Pure: the caller feeds
 observations (with their own timestamps) and gets finished gestures back.
 """
 from __future__ import annotations
@@ -57,6 +57,8 @@ class GestureSegmenter:
         self._last_t: float | None = None
         self._armed = False  # seen the hand at rest or out of view since the stream began
         self._skipping = False  # unarmed and the hand seen moving: a gesture joined mid-way
+        self._unseen_since: float | None = None  # since when the hand has been out of view
+        self._slow_since: float | None = None    # since when an unarmed stream has seen the hand slow
 
     @property
     def active(self) -> bool:
@@ -88,10 +90,15 @@ class GestureSegmenter:
         self._last_t = obs.stamp
         if not obs.found or not (np.isfinite(obs.u) and np.isfinite(obs.v)):
             self._recent.clear()
-            self._armed, self._skipping = True, False
+            self._slow_since = None
+            if self._unseen_since is None:
+                self._unseen_since = obs.stamp
+            if obs.stamp - self._unseen_since >= cfg.rest_s - _EPS_S:
+                self._armed, self._skipping = True, False  # out of view a while: the next motion is a start
             if self._samples and obs.stamp - self._last_motion_s >= cfg.rest_s:
                 return self._finish()
             return None
+        self._unseen_since = None
         moving = self._speed_px_s(obs) >= cfg.move_speed_px_s
         if not self._samples:
             if not self._armed:
@@ -111,12 +118,18 @@ class GestureSegmenter:
         return None
 
     def _arm_if_resting(self, obs: HandSample, moving: bool) -> None:
-        """Arm once the hand has been slow over a whole speed window; count a mid-motion join."""
+        """Arm once the hand has rested for ``rest_s`` (what ends a gesture); count a mid-motion join."""
         if moving:
+            self._slow_since = None
             if not self._skipping:
                 self.stats.joined_mid_motion += 1
                 self._skipping = True
-        elif obs.stamp - self._recent[0].stamp >= self.config.speed_window_s - _EPS_S:
+            return
+        if obs.stamp - self._recent[0].stamp < self.config.speed_window_s - _EPS_S:
+            return  # too few samples yet to tell the speed
+        if self._slow_since is None:
+            self._slow_since = self._recent[0].stamp  # slow over the whole window: since its start
+        if obs.stamp - self._slow_since >= self.config.rest_s - _EPS_S:
             self._armed, self._skipping = True, False
 
     def flush(self) -> Gesture | None:

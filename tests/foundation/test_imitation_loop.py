@@ -23,6 +23,7 @@ class Recorder:
 
     def __init__(self, stack: Stack) -> None:
         self.events: list[dict] = []
+        self.limit: int | None = None
         self.gesture_at: dict[int, str] = {}
         self.lock = threading.Lock()
         self.subs = [stack.session.declare_subscriber(stack.keys.motion_events, self._on_event),
@@ -38,15 +39,23 @@ class Recorder:
             with self.lock:
                 self.gesture_at[truth["frame"]] = truth["gesture"]["name"]
 
+    def freeze(self) -> None:
+        """Judge only the events up to now (gestures still arriving while the stack stops are not the test's)."""
+        with self.lock:
+            self.limit = len(self.events)
+
+    def _events(self) -> list[dict]:
+        return self.events[:self.limit] if self.limit is not None else self.events
+
     def of(self, kind: str) -> list[dict]:
         with self.lock:
-            return [e["detail"] for e in self.events if e["type"] == kind]
+            return [e["detail"] for e in self._events() if e["type"] == kind]
 
     def answers(self, kind: str) -> list[tuple[str, dict]]:
         """(gesture the person showed, detail) for each ``kind`` event, paired with the gesture event before it."""
         out, shown = [], None
         with self.lock:
-            for e in self.events:
+            for e in self._events():
                 if e["type"] == "gesture":
                     first, last = e["detail"]["frames"]
                     names = Counter(self.gesture_at.get(f) for f in range(first, last + 1)) - Counter({None: 10**9})
@@ -75,6 +84,7 @@ def test_gestures_are_learned_stored_played_and_recognised_after_a_restart(tmp_p
         stack.procs["motion"] = Proc("motion", ["-m", "motion_cpu.main", *stack.flags, "--mode", "interaction"])
         stack.procs["motion"].wait_line("hubot-motion: up", 30)
         wait_for(lambda: len(rec.of("answered")) >= 2, 120, "two gestures answered in interaction", step_s=0.2)
+        rec.freeze()
         state = stack.state("motion")
     finally:
         rec.close()
@@ -86,7 +96,7 @@ def test_gestures_are_learned_stored_played_and_recognised_after_a_restart(tmp_p
     assert all(d["mean_error_mm"] < 10.0 for trials in learned.values() for d in trials)
     recognised = rec.answers("recognised")
     assert len(recognised) >= 2 and all(d["node"] in nodes.get(shown, set()) for shown, d in recognised), (recognised, nodes)
-    assert rec.of("unknown_gesture") == []
+    assert rec.of("unknown_gesture") == [], (rec.of("unknown_gesture"), [(g["behaviour"], g["frames"], g["duration_s"]) for g in rec.of("gesture")], [(n, d["node"]) for n, d in rec.answers("trial")])
     assert state["mode"] == "interaction" and state["learning"]["trials"] == len(rec.of("trial"))
     # The arm really moved away from its neutral pose while reproducing and answering.
     pitch = BY_NAME["r_shoulder_pitch"].node_id

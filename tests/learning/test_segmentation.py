@@ -122,3 +122,14 @@ def test_a_stream_joined_mid_gesture_waits_for_a_rest_before_cutting_one():
     s.rest(path[-1], 1.0)
     assert len(s.gestures) == 1
     assert abs(s.gestures[0].duration_s - (len(path) - 1) / RATE_HZ) < 0.5
+
+
+def test_a_dropout_of_a_frame_mid_gesture_does_not_arm_a_joined_stream():
+    paths, _ = gesture_dataset(1, seed=5)
+    path = paths[0]
+    s = Stream(GestureSegmenter())
+    half = len(path) // 2
+    for i, uv in enumerate(path[half:]):
+        s.feed(None if i == 3 else uv)  # joined mid-gesture, and the tracker lost the glove for one frame
+    s.rest(path[-1], 1.0)
+    assert s.gestures == []
