@@ -156,8 +156,9 @@ def run_in_process(seed: int, args: argparse.Namespace) -> dict:
                 next_frame_s += frame_period_s
                 world.step(clock["t"])
                 image, scene = world.render()
+                head = (-cmd["head_pan"], cmd["head_tilt"]) if cfg.sensing.use_head_pose else None  # the exact head
                 human = (oracle(frame, clock["t"], scene["person"], image.shape) if args.oracle
-                         else pipeline.process(CameraFrame(frame, clock["t"], image)).human)
+                         else pipeline.process(CameraFrame(frame, clock["t"], image), head).human)
                 frame += 1
                 pending.append((clock["t"] + frame_period_s, human))
                 truth.append({"t": clock["t"], "person": scene["person"], "pan": cmd["head_pan"]})
