@@ -186,6 +186,14 @@ class HumanSearch:
     def _render(self) -> np.ndarray:
         return cv2.remap(self.canvas, *self._view_maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
+    def _memory_grey(self) -> np.ndarray:
+        """The memory at the current maps' pose, grey uint8 (what corners and ECC are found on)."""
+        return ViewTurn.grey(cv2.convertScaleAbs(self._render()))
+
+    def _seen_in_view(self) -> np.ndarray:
+        """1 where the view at the current maps' pose looks at something the memory has seen."""
+        return cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST)
+
     def _seed(self, frame_p: np.ndarray) -> None:
         """Directions seen for the first time take this frame's value."""
         inside = self._panorama_maps()[2]
@@ -229,11 +237,11 @@ class HumanSearch:
         # Corners only where the memory sees the room (not where the person was last frame).
         keep = np.ones_like(grey) if person is None else \
             (cv2.dilate(person, self._exclude_kernel) == 0).view(np.uint8)
-        new = self._turner.turn(ViewTurn.grey(cv2.convertScaleAbs(self._render())), grey, keep, predicted)
+        new = self._turner.turn(self._memory_grey(), grey, keep, predicted)
         if new is None and predicted != self.pose:
             # The head stopped or turned back: from the last pose, every corner.
             self._look(self.pose)
-            new = self._turner.turn(ViewTurn.grey(cv2.convertScaleAbs(self._render())), grey,
+            new = self._turner.turn(self._memory_grey(), grey,
                                     np.ones_like(keep), self.pose)
         prev, self._prev_grey = self._prev_grey, grey
         if new is None and prior is None:
@@ -278,8 +286,8 @@ class HumanSearch:
         for _ in range(2):
             if not self._look(pose):
                 return start
-            memory = ViewTurn.grey(cv2.convertScaleAbs(self._render()))
-            seen = cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST) & keep
+            memory = self._memory_grey()
+            seen = self._seen_in_view() & keep
             found = dense_shift(memory, grey, seen)
             if found is None:
                 return start
@@ -312,7 +320,7 @@ class HumanSearch:
         self._follow_light(rgb, background)
         fg = self._difference(rgb, background)
         if frame_p is None:  # not seeded: only what the memory has seen can differ from it
-            fg &= cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST)
+            fg &= self._seen_in_view()
         if cv2.countNonZero(fg) > self.cfg.relearn_fraction * fg.size:
             # The whole view changed at once (a jump the turn did not explain, the light switched): start over.
             return self._relearn(rgb, head)
