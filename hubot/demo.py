@@ -26,10 +26,6 @@ from hubot.live_view import LiveView
 from hubot.observer import Observer, View
 from hubot.record import Recorder
 
-FULL_S, QUICK_S = 300.0, 90.0
-QUICK_GESTURES = ["circle_cw", "circle_ccw", "wave"]
-SETTLE_S = 0.5  # after the last motion the story needed has been played, before stopping
-REPORT_RESERVE_S = 35.0  # of the time limit, kept for stopping the stack and building the report
 
 
 def gesture_overrides(spec: str | None) -> list[str]:
@@ -87,9 +83,10 @@ def run(args: argparse.Namespace, passthrough: list[str]) -> int:
     """Run the demo; returns the exit code. ``passthrough`` are the config flags for the children."""
     extra = gesture_overrides(args.gestures) + seed_overrides(args.seed)
     if args.quick and not args.gestures:
-        extra += [f"sim.gestures={json.dumps(QUICK_GESTURES)}", "sim.gesture_csv=[]"]
+        quick = config_from(args, extra).demo.quick_gestures  # [demo] may come from the file or --set
+        extra += [f"sim.gestures={json.dumps(quick)}", "sim.gesture_csv=[]"]
     cfg = config_from(args, extra)
-    limit_s = args.duration_s or (QUICK_S if args.quick else FULL_S)
+    limit_s = args.duration_s or (cfg.demo.quick_duration_s if args.quick else cfg.demo.duration_s)
     names = gesture_names(cfg)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out_dir = Path(args.out or Path(cfg.motion.data_dir).expanduser() / "reports" / stamp).expanduser().resolve()
@@ -100,7 +97,7 @@ def run(args: argparse.Namespace, passthrough: list[str]) -> int:
     child_flags = passthrough + [x for o in extra for x in ("--set", o)]
     stop = ShutdownSignal()
     t_start = time.monotonic()
-    deadline = t_start + max(10.0, limit_s - REPORT_RESERVE_S)
+    deadline = t_start + max(10.0, limit_s - cfg.demo.report_reserve_s)
     sup = Supervisor(cfg, child_flags, log_dir, echo=False, motion_args=["--mode", args.mode])
     plain = LiveView(lambda: View(), force_plain=True)
     plain.say(f"mode {args.mode}, gestures {', '.join(names)}, at most {limit_s:.0f} s; "
@@ -140,7 +137,7 @@ def run(args: argparse.Namespace, passthrough: list[str]) -> int:
                 v = observer.snapshot()
                 if done_at is None and story_complete(v, names, args.mode):
                     done_at = time.monotonic()
-                if done_at is not None and time.monotonic() - done_at > SETTLE_S:
+                if done_at is not None and time.monotonic() - done_at > cfg.demo.settle_s:
                     reason = "story complete"
                     break
                 if time.monotonic() > deadline:
@@ -164,10 +161,11 @@ def run(args: argparse.Namespace, passthrough: list[str]) -> int:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from common.modes import MODE_WORDS
     p.add_argument("--mode", choices=MODE_WORDS, default="auto", help="the motion mode to run the story in (default auto)")
-    p.add_argument("--quick", action="store_true", help=f"a short story: {', '.join(QUICK_GESTURES)}, at most {QUICK_S:.0f} s")
+    p.add_argument("--quick", action="store_true",
+                   help="a short story: demo.quick_gestures, at most demo.quick_duration_s (default 90 s)")
     p.add_argument("--gestures", metavar="LIST", help="comma-separated library gesture names and/or CSV files")
     p.add_argument("--seed", type=int, help="seed of everything random (sim person, trackers, policies)")
-    p.add_argument("--duration-s", type=float, help=f"time limit in s (default {FULL_S:.0f}, --quick {QUICK_S:.0f})")
+    p.add_argument("--duration-s", type=float, help="time limit in s (default demo.duration_s, 300; --quick 90)")
     p.add_argument("--out", metavar="DIR", help="report folder (default DATA_DIR/reports/<date-time>)")
     p.add_argument("--no-record", action="store_true", help="delete the session recording after the report is built")
     p.add_argument("--plain", action="store_true", help="plain lines even on a terminal")

@@ -55,6 +55,17 @@ def _wait(predicate, deadline_s: float, children: list[Child], step_s: float = 0
     return False
 
 
+def _own_users(cfg: Config) -> Callable[[str], list[str]]:
+    """With per-user credentials (``zenoh.password_file`` naming ``{user}``), each child signs in as itself.
+
+    ``hubot up`` runs as the operator (or a viewer); motion, sim and sensing are the users the shipped
+    access control names, so each gets ``--set zenoh.user=<its name>`` after the person's flags.
+    """
+    if "{user}" not in cfg.zenoh.password_file:
+        return lambda name: []
+    return lambda name: ["--set", f'zenoh.user="{name}"']
+
+
 class Supervisor:
     """Starts the stack in dependency order, restarts what fails, and stops it in reverse."""
 
@@ -65,17 +76,18 @@ class Supervisor:
         self.keys = KeySpace(cfg.zenoh.prefix)
         self.say: Callable[[str], None] = lambda line: print(f"hubot up: {line}", flush=True)
         py = sys.executable
+        who = _own_users(cfg)
         bus = ("canbus",) if cfg.can.interface == "remote" else ()
         self.children: list[Child] = []
         if bus:
             self.children.append(Child("canbus", [py, "-m", "common.can.bridge", *passthrough], log_dir / "canbus.log",
                                        zenoh=False))
-        self.children.append(Child("motion", [py, "-m", "motion_cpu.main", *passthrough, *(motion_args or [])],
+        self.children.append(Child("motion", [py, "-m", "motion_cpu.main", *passthrough, *who("motion"), *(motion_args or [])],
                                    log_dir / "motion.log", requires=bus))
-        self.children.append(Child("sim", [py, "-m", "sim.main", *passthrough, *(sim_args or [])], log_dir / "sim.log",
+        self.children.append(Child("sim", [py, "-m", "sim.main", *passthrough, *who("sim"), *(sim_args or [])], log_dir / "sim.log",
                                    requires=bus))
         if with_sensing:
-            self.children.append(Child("sensing", [py, "-m", "sensing_cpu.main", *passthrough], log_dir / "sensing.log"))
+            self.children.append(Child("sensing", [py, "-m", "sensing_cpu.main", *passthrough, *who("sensing")], log_dir / "sensing.log"))
         self._notify_dir = Path(tempfile.mkdtemp(prefix="hubot-up-"))
         for c in self.children:
             c.notify = NotifyInbox(self._notify_dir / f"{c.name}.sock")

@@ -20,6 +20,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 from common.config.behaviour import BehaviourConfig
+from common.config.demo import DemoConfig
 from common.config.learning import FsnnConfig, SegmentationConfig, SomConfig, Ssga2Config
 from common.config.motion import MotionConfig
 from common.config.search import SearchConfig
@@ -50,6 +51,7 @@ class Config:
     som: SomConfig = field(default_factory=SomConfig)
     ssga2: Ssga2Config = field(default_factory=Ssga2Config)
     supervise: SuperviseConfig = field(default_factory=SuperviseConfig)
+    demo: DemoConfig = field(default_factory=DemoConfig)
 
 
 SECTIONS: dict[str, type] = {f.name: f.default_factory().__class__ for f in dataclasses.fields(Config)}  # type: ignore[misc]

@@ -141,7 +141,7 @@ def build_report(mcap_path: str | Path, out_dir: str | Path, cfg: Config, *, kno
                  "caption": "Fig. 11: SSGA-2's best fitness over evaluations for each trial of this session"})
     try:
         from hubot.report.video import write_video
-        video = write_video(s, out / "session.mp4")
+        video = write_video(s, out / "session.mp4", cfg.demo, cfg.sim.camera_rate_hz)
     except (OSError, RuntimeError) as err:  # no ffmpeg: the report stands without the video
         log.warning("no video: %s", err)
         notes.append(f"no video: {err}")

@@ -42,9 +42,33 @@ class Story:
         with self.lock:
             return [e for e in self.events if e["type"] == kind]
 
+    def describe(self) -> str:
+        """The events so far, one short line each (what a failed wait shows)."""
+        with self.lock:
+            events = list(self.events)
+        keep = ("behaviour", "reason", "node", "new", "arms", "quantisation_error", "process")
+        return "\n".join(f"  {e['type']} " + " ".join(f"{k}={e['detail'][k]}" for k in keep if k in e.get("detail", {}))
+                         for e in events if e["type"] not in ("rejected",))
+
     def close(self) -> None:
         for s in self.subs:
             s.undeclare()
+
+
+def _the_story(story: Story) -> tuple[dict, list[dict], dict]:
+    """Wait for each step of the story in turn: the hand-over, two novel gestures, an answer on both arms."""
+    changed = wait_for(lambda: next((e for e in story.of("behaviour_changed")
+                                     if e["detail"]["behaviour"] == "interaction"), None), 90,
+                       "search to hand over to interaction", step_s=0.2)
+    trials = wait_for(lambda: (t := [e for e in story.of("trial") if e["detail"]["new"]]) and
+                      len({e["detail"]["node"] for e in t}) >= 2 and t, 240, "two novel gestures learned",
+                      step_s=0.5)
+    answer = wait_for(lambda: next((e for e in story.of("answering")
+                                    if sorted(e["detail"]["arms"]) == ["left", "right"]), None), 240,
+                      "a repeated gesture answered on both arms", step_s=0.5)
+    wait_for(lambda: any(e["detail"]["node"] == answer["detail"]["node"] for e in story.of("answered")), 60,
+             "the answer played to its end", step_s=0.2)
+    return changed, trials, answer
 
 
 @pytest.mark.xfail(run=False, reason=(
@@ -56,17 +80,10 @@ def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp
     stack = Stack(tmp_path, camera=True, extra=SCENE)
     story = Story(stack)
     try:
-        changed = wait_for(lambda: next((e for e in story.of("behaviour_changed")
-                                         if e["detail"]["behaviour"] == "interaction"), None), 90,
-                           "search to hand over to interaction", step_s=0.2)
-        trials = wait_for(lambda: (t := [e for e in story.of("trial") if e["detail"]["new"]]) and
-                          len({e["detail"]["node"] for e in t}) >= 2 and t, 240, "two novel gestures learned",
-                          step_s=0.5)
-        answer = wait_for(lambda: next((e for e in story.of("answering")
-                                        if sorted(e["detail"]["arms"]) == ["left", "right"]), None), 240,
-                          "a repeated gesture answered on both arms", step_s=0.5)
-        wait_for(lambda: any(e["detail"]["node"] == answer["detail"]["node"] for e in story.of("answered")), 60,
-                 "the answer played to its end", step_s=0.2)
+        try:
+            changed, trials, answer = _the_story(story)
+        except AssertionError as err:
+            raise AssertionError(f"{err}; the events:\n{story.describe()}") from None
         with story.lock:
             truth = list(story.truth)
             events = list(story.events)

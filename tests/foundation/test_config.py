@@ -42,6 +42,8 @@ def test_environment_names_the_file(tmp_path):
     ("nosuch.key=1", ["unknown section", "nosuch"]),
     ("can.nosuch=1", ["unknown key", "nosuch", "bitrate"]),
     ("can.interface", ["section.key=value"]),
+    ("demo.video_width=300", ["[demo]", "video_width", "300", "multiple of 16"]),
+    ("demo.quick_gestures=[]", ["[demo]", "quick_gestures", "gesture names"]),
 ])
 def test_bad_values_give_one_clear_line(override, words):
     with pytest.raises(ConfigError) as info:

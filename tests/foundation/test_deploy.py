@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import configparser
+import ipaddress
 import re
 import shutil
 import subprocess
@@ -106,5 +107,34 @@ def test_robot_config_loads_and_targets_socketcan():
 
 
 def test_shell_scripts_parse():
-    for script in ("vcan-setup.sh", "install.sh"):
+    for script in ("vcan-setup.sh", "install.sh", "robot-config.sh", "make-certs.sh"):
         subprocess.run(["bash", "-n", str(REPO / "deploy" / script)], check=True)
+
+
+@pytest.mark.parametrize("role", ["motion", "sensing", "hil", "remote"])
+def test_the_install_steps_robot_config_loads_for_every_role(role, tmp_path):
+    """deploy/robot-config.sh (what install.sh writes to /etc/hubot/hubot.toml): TLS and auth unless plain."""
+    def written(*args: str) -> Path:
+        out = subprocess.run(["bash", str(REPO / "deploy" / "robot-config.sh"), role, *args], capture_output=True,
+                             text=True, timeout=30, check=True).stdout
+        path = tmp_path / f"{role}-{'-'.join(args)}.toml"
+        path.write_text(out)
+        return path
+    cfg = load_config(written("10.0.0.2"), environ={"HUBOT_ZENOH__USER": role if role != "hil" else "motion"})
+    assert cfg.zenoh.entry == "tls/10.0.0.2:7447"
+    assert cfg.zenoh.password_file == "/etc/hubot/zenoh/{user}.password" and cfg.zenoh.tls_ca_file
+    # Only the listening CPU names the files that only it holds.
+    assert bool(cfg.zenoh.users_file) == bool(cfg.zenoh.acl_file) == bool(cfg.zenoh.tls_key_file) == (role != "sensing")
+    assert cfg.can.interface == ("remote" if role == "remote" else "socketcan")
+    assert cfg.can.channel == {"motion": "can0", "remote": "ws://127.0.0.1:54701/"}.get(role, "vcan0")
+    assert cfg.sensing.camera == ("device:0" if role == "sensing" else "sim")
+    plain = load_config(written("127.0.0.1", "plain"), environ={})
+    assert plain.zenoh.entry == "tcp/127.0.0.1:7447" and not plain.zenoh.password_file
+
+
+@pytest.mark.parametrize("args, words", [(["hil", str(ipaddress.IPv4Address(0))], "wildcard"), (["hil", "::"], "wildcard"), (["dance", "10.0.0.2"], "unknown role"),
+                                         (["hil", "10.0.0.2", "open"], "usage"), (["hil", "a b"], "not an address")])
+def test_the_install_steps_robot_config_refuses_bad_arguments(args, words):
+    out = subprocess.run(["bash", str(REPO / "deploy" / "robot-config.sh"), *args], capture_output=True, text=True,
+                         timeout=30)
+    assert out.returncode == 2 and words in out.stderr and not out.stdout, (out.stdout, out.stderr)
