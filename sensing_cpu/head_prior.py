@@ -47,8 +47,12 @@ class HeadPrior:
             self.received += 1
 
     def now(self) -> tuple[float, float] | None:
-        """Where the camera looked ``lag_s`` ago (when the frame being processed was taken); None if unknown."""
+        """Where the camera looked ``lag_s`` ago; None if unknown."""
         return self.at(self._clock() - self.lag_s)
+
+    def for_frame(self, arrived_s: float) -> tuple[float, float] | None:
+        """Where the camera looked when a frame that came in at ``arrived_s`` was taken (``lag_s`` before)."""
+        return self.at(arrived_s - self.lag_s)
 
     def at(self, t: float) -> tuple[float, float] | None:
         with self._lock:

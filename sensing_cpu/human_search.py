@@ -36,6 +36,8 @@ KEEP_OVERLAP = 0.5
 HEAD_OFFSET_RATE = 0.2
 #: While the view turns, a fit agreed by fewer than this many times ``view_min_points`` corners is unsure.
 UNSURE_POINTS = 2
+#: The light is followed only when the memory has seen at least this share of the view.
+MIN_SEEN_FOR_LIGHT = 0.5
 
 
 @dataclass
@@ -317,7 +319,7 @@ class HumanSearch:
         if frame_p is not None:
             self._seed(frame_p)
         background = self._render()
-        self._follow_light(rgb, background)
+        self._follow_light(rgb, background, self._seen_in_view())
         fg = self._difference(rgb, background)
         if frame_p is None:  # not seeded: only what the memory has seen can differ from it
             fg &= self._seen_in_view()
@@ -372,10 +374,17 @@ class HumanSearch:
         self._start(rgb, head)
         return None
 
-    def _follow_light(self, rgb: np.ndarray, background: np.ndarray) -> None:
-        """Global gain compensation: scale the memory by the median brightness ratio (a light switched)."""
-        frame_s = rgb[::4, ::4].sum(axis=-1, dtype=np.float32).ravel() + 1.0
-        bg_s = background[::4, ::4].sum(axis=-1).ravel() + 1.0
+    def _follow_light(self, rgb: np.ndarray, background: np.ndarray, seen: np.ndarray) -> None:
+        """Global gain compensation: scale the memory by the median brightness ratio (a light switched).
+
+        Only over what the memory has seen: the unseen renders black, and its ratios once turned the
+        whole memory white when a turn brought more unseen than seen into view.
+        """
+        sel = seen[::4, ::4].ravel() > 0
+        if np.count_nonzero(sel) < MIN_SEEN_FOR_LIGHT * sel.size:
+            return
+        frame_s = rgb[::4, ::4].sum(axis=-1, dtype=np.float32).ravel()[sel] + 1.0
+        bg_s = background[::4, ::4].sum(axis=-1).ravel()[sel] + 1.0
         gain = float(np.median(frame_s / bg_s))
         if abs(gain - 1.0) > self.GAIN_DEADBAND:
             for image in (background, self.canvas):

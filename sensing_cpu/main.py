@@ -78,7 +78,8 @@ class Sensing:
                     return
                 self._watch_camera()
                 continue
-            result = self.pipeline.process(frame, self.head.now())
+            # Where the head looked when the frame came in (it may have waited here while the last one ran).
+            result = self.pipeline.process(frame, self.head.for_frame(self.source.arrived_s))
             self.human_pub.put(result.human.encode())
             self.hand_pub.put(result.hand.encode())
             if self.debug_pub is not None:

@@ -52,8 +52,10 @@ class SensingConfig:
     #: Turn the memory with the head's measured pose (hubot/motion/head) where the image cannot tell
     #: (``sim`` and ``device:`` cameras only; off when the frames are replayed on Zenoh).
     use_head_pose: bool = True
-    #: The frame being processed was taken this long before: the head pose is looked up that far back (s).
-    head_pose_lag_s: float = 0.03
+    #: A frame was taken this long before it came in: the head pose is looked up that far before its arrival
+    #: (s; sim: 0, render and transport are within a millisecond of the pose's own delay; a V4L2 camera:
+    #: its exposure and readout, often 0.03-0.06).
+    head_pose_lag_s: float = 0.0
     # --- hand search ---
     #: Search for the glove only when a person is detected (false: in the whole image).
     hand_requires_person: bool = True

@@ -39,6 +39,10 @@ class CameraSource(abc.ABC):
         self.drops = 0
         self.ended = False
         self.last_frame_s = time.monotonic()
+        #: When the frame ``read`` returned last came in (monotonic s): where a moving head looked is
+        #: looked up at this moment, not when the frame is processed (``_next`` may set it earlier).
+        self.arrived_s = self.last_frame_s
+        self._arrived_s: float | None = None
 
     @abc.abstractmethod
     def _next(self, timeout_s: float) -> CameraFrame | None:
@@ -50,6 +54,7 @@ class CameraSource(abc.ABC):
         if frame is None:
             return None
         self.last_frame_s = time.monotonic()
+        self.arrived_s, self._arrived_s = (self._arrived_s or self.last_frame_s), None
         if self.size[0] and frame.image.shape[1::-1] != self.size:
             frame = CameraFrame(frame.frame, frame.stamp, cv2.resize(frame.image, self.size, interpolation=cv2.INTER_AREA))
         return frame

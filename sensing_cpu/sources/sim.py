@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 from common.messages import CameraFrame
 from sensing_cpu.sources.base import CameraSource, SourceContext, SourceError, register
@@ -15,15 +16,16 @@ class ZenohFrameSource(CameraSource):
         if ctx.session is None or ctx.inbox is None:
             raise SourceError("camera 'sim' needs a Zenoh session")
         self._cond = threading.Condition()
-        self._latest: CameraFrame | None = None
+        self._latest: tuple[CameraFrame, float] | None = None  # the newest frame and when it came in
         self.received = 0
         self._sub = ctx.inbox.subscribe(ctx.session, ctx.key, CameraFrame.decode, self._on_frame)
 
     def _on_frame(self, frame: CameraFrame) -> None:
+        arrived = time.monotonic()
         with self._cond:
             if self._latest is not None:
                 self.drops += 1
-            self._latest = frame
+            self._latest = (frame, arrived)
             self.received += 1
             self._cond.notify()
 
@@ -31,7 +33,10 @@ class ZenohFrameSource(CameraSource):
         with self._cond:
             if self._latest is None:
                 self._cond.wait(timeout_s)
-            frame, self._latest = self._latest, None
+            latest, self._latest = self._latest, None
+        if latest is None:
+            return None
+        frame, self._arrived_s = latest
         return frame
 
     def describe(self) -> dict:

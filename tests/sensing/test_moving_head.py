@@ -124,3 +124,18 @@ def test_person_found_after_the_sweep(swept):
     assert len(later) > 60
     ious = np.array([iou(r.human.bbox, t["person_bbox"]) if r.human.detected else 0.0 for r, t in later])
     assert np.mean(ious >= 0.5) >= 0.95, np.percentile(ious, [5, 50])
+
+
+def test_a_turn_into_the_unseen_leaves_the_memory_s_brightness_alone():
+    """A turn the image cannot tell (a bare wall) that brings more unseen than seen into view must not be taken
+    for a light switched on: the unseen renders black, and its brightness ratios once turned the memory white."""
+    wall = np.full((120, 160, 3), 100, np.uint8)
+    search = HumanSearch(SensingConfig())
+    for _ in range(6):
+        search.update(wall, head=(0.0, 0.0))
+    known = search.known > 0
+    before = float(search.canvas[known].mean())
+    search.update(wall, head=(0.8, 0.0))  # most of this view has never been seen
+    assert search.unsure and search.relearns == 0
+    assert float(search.canvas[known].mean()) == pytest.approx(before, rel=0.02)
+    assert search.person_mask is None

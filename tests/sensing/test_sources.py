@@ -70,3 +70,27 @@ def test_process_with_missing_file_exits_with_one_line(tmp_path):
 def test_sensing_config_rejects_bad_values(key, value):
     with pytest.raises(ConfigError, match=key):
         SensingConfig(**{key: value})
+
+
+class _Inbox:
+    """Stands in for the validating inbox: keeps the handler so the test delivers frames itself."""
+
+    def subscribe(self, session, key, decode, handler):
+        self.handler = handler
+        return None
+
+
+def test_sim_source_stamps_a_frame_when_it_came_in_not_when_it_is_read():
+    """The head pose is looked up at arrival: a frame that waited must not get a newer pose."""
+    import time
+
+    from common.messages import CameraFrame
+    inbox = _Inbox()
+    source = open_source("sim", SourceContext(SensingConfig(), session=object(), key="k", inbox=inbox))
+    inbox.handler(CameraFrame(frame=0, stamp=0.0, image=np.zeros((120, 160, 3), np.uint8)))
+    between = time.monotonic()
+    inbox.handler(CameraFrame(frame=1, stamp=0.033, image=np.zeros((120, 160, 3), np.uint8)))
+    after = time.monotonic()
+    frame = source.read(1.0)
+    assert frame.frame == 1 and source.drops == 1
+    assert between <= source.arrived_s <= after <= source.last_frame_s
