@@ -71,11 +71,6 @@ def _the_story(story: Story) -> tuple[dict, list[dict], dict]:
     return changed, trials, answer
 
 
-@pytest.mark.xfail(run=False, reason=(
-    "known failure, kept visible: search now hands over to interaction, but a person who walks to a part of "
-    "the room the sweep has not seen yet is seeded into sensing's memory and found only where they move (the "
-    "gesturing arm, off their centroid), so the story stalls before two gestures are learned; run it with "
-    "--runxfail"))
 def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp_path):
     stack = Stack(tmp_path, camera=True, extra=SCENE)
     story = Story(stack)
