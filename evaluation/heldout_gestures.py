@@ -38,3 +38,41 @@ def heldout_dataset(repetitions: int = 15, seed: int = 0, variation: HandVariati
                     ) -> tuple[list[np.ndarray], list[str]]:
     """``repetitions`` varied paths (frames, 2) in pixels per held-out shape, shuffled, and their labels."""
     return shape_dataset(HELDOUT_SHAPES, repetitions, seed, variation)
+
+
+def _heart(n: int = 48) -> np.ndarray:
+    t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    x = 16 * np.sin(t) ** 3
+    y = 13 * np.cos(t) - 5 * np.cos(2 * t) - 2 * np.cos(3 * t) - np.cos(4 * t)
+    return np.stack([x / 17.0, (y + 2.5) / 15.0], axis=-1)
+
+
+def _polygon(corners: int, step: int = 1, clockwise: bool = False) -> np.ndarray:
+    k = np.arange(corners) * step * (-1 if clockwise else 1)
+    a = np.radians(90.0 + 360.0 * k / corners)
+    return np.stack([0.8 * np.cos(a), 0.9 * np.sin(a)], axis=-1)
+
+
+def _spiral(turns: float = 2.0, n: int = 60) -> np.ndarray:
+    a = np.linspace(0.0, 2.0 * np.pi * turns, n)
+    r = np.linspace(0.12, 0.95, n)
+    return np.stack([0.8 * r * np.cos(a), r * np.sin(a)], axis=-1)
+
+
+#: A second held-out set, drawn up on 2026-12-14 after the first had been looked at three times, and measured
+#: once: shapes, letters and signs that are in neither the library, the development set nor the first set.
+HELDOUT2_SHAPES: dict[str, Shape] = {
+    "heart": (_heart(), True),
+    "star": (_polygon(5, step=2), True),
+    "pentagon_cw": (_polygon(5, clockwise=True), True),
+    "hourglass": (np.array([(-0.6, 1.0), (0.6, 1.0), (-0.6, -1.0), (0.6, -1.0)]), True),
+    "spiral": (_spiral(), False),
+    "check": (strokes([(-0.6, 0.1), (-0.2, -0.6), (0.7, 0.9)]), False),
+    "lightning": (strokes([(0.3, 1.0), (-0.4, 0.0), (0.4, 0.0), (-0.3, -1.0)]), False),
+    "arrow": (strokes([(-0.8, 0.0), (0.8, 0.0), (0.4, 0.45), (0.8, 0.0), (0.4, -0.45)]), False),
+    "K": (strokes([(-0.5, 1.0), (-0.5, -1.0), (0.5, 1.0), (-0.5, 0.0), (0.5, -1.0)]), False),
+    "R": (strokes([(-0.5, -1.0), (-0.5, 1.0), (0.1, 1.0)], arc(0.1, 0.5, 0.45, 0.5, 90, -90, 14),
+                  [(-0.5, 0.0), (0.5, -1.0)]), False),
+    "E": (strokes([(0.6, 1.0), (-0.6, 1.0), (-0.6, 0.0), (0.4, 0.0), (-0.6, 0.0), (-0.6, -1.0), (0.6, -1.0)]), False),
+    "q": (strokes(arc(0, 0.3, 0.5, 0.6, 0, 360, 28), [(0.5, -1.0), (0.8, -0.7)]), False),
+}
