@@ -30,22 +30,28 @@ def person_path(s: Session, ep: Episode) -> tuple[np.ndarray, np.ndarray]:
 
 
 def robot_path(s: Session, ep: Episode) -> tuple[str, np.ndarray, np.ndarray, list[dict]]:
-    """The arm that moved most while the robot played its answer: (arm, xyz (n, 3) m, sim times, truths).
+    """The arm that moved most while the robot played the gesture: (arm, xyz (n, 3) m, sim times, truths).
 
-    The playback approaches the first configuration and returns to the base pose over equal
-    times, so the gesture itself is the middle ``duration_s`` of the played window.
+    The window is the played gesture itself, from the motion's events: it starts after the approach to
+    the first configuration (an answer's ``approach_s``; a trial's clip ends ``HOLD_END_S`` before its
+    ``reproduced`` event) and lasts the clip's duration as played, an arm's phase delay added. A
+    recording without those fields falls back to the middle ``duration_s`` of the played window.
     """
     if ep.result_t_ns is None or ep.played_t_ns is None:
         return "right", np.zeros((0, 3)), np.zeros(0), []
-    mid_ns, half_ns = (ep.result_t_ns + ep.played_t_ns) // 2, int(ep.duration_s * 5e8)
-    truths = s.truth_between(max(ep.result_t_ns, mid_ns - half_ns), min(ep.played_t_ns, mid_ns + half_ns))
-    best = ("right", np.zeros((0, 3)))
+    best: tuple[str, np.ndarray, list[dict]] = ("right", np.zeros((0, 3)), [])
     for arm in ("right", "left"):
+        if ep.play_start_t_ns is not None and ep.play_s:
+            t0 = ep.play_start_t_ns + int(ep.delays_s.get(arm, 0.0) * 1e9)
+            truths = s.truth_between(t0, t0 + int(ep.play_s * 1e9))
+        else:
+            mid_ns, half_ns = (ep.result_t_ns + ep.played_t_ns) // 2, int(ep.duration_s * 5e8)
+            truths = s.truth_between(max(ep.result_t_ns, mid_ns - half_ns), min(ep.played_t_ns, mid_ns + half_ns))
         xyz = np.array([t["end_effectors"][arm] for t in truths if arm in t.get("end_effectors", {})], dtype=float)
         if len(xyz) and (not len(best[1]) or np.abs(np.diff(xyz, axis=0)).sum() > np.abs(np.diff(best[1], axis=0)).sum()):
-            best = (arm, xyz)
-    times = np.array([t["sim_time_s"] for t in truths], dtype=float)[:len(best[1])]
-    return best[0], best[1], times, truths
+            best = (arm, xyz, truths)
+    times = np.array([t["sim_time_s"] for t in best[2]], dtype=float)[:len(best[1])]
+    return best[0], best[1], times, best[2]
 
 
 def fig7(s: Session, ep: Episode, out: Path, n: int = 4) -> str:

@@ -16,6 +16,8 @@ import numpy as np
 
 from hubot import mcap_io
 
+#: The player holds a clip's last configuration this long before it counts as played (motion_cpu/actuation/player.py).
+HOLD_END_S = 0.3
 RESULT_EVENTS = ("trial", "recognised", "unknown_gesture", "trial_failed", "answer_failed")
 PLAYED_EVENTS = ("reproduced", "answered")
 
@@ -34,6 +36,11 @@ class Episode:
     detail: dict[str, Any] = field(default_factory=dict)
     result_t_ns: int | None = None
     played_t_ns: int | None = None
+    #: When the played gesture itself began (after the approach to its first configuration) and how long it
+    #: ran, from the motion's events; arms that started later by a phase delay have it in ``delays_s``.
+    play_start_t_ns: int | None = None
+    play_s: float | None = None
+    delays_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def node(self) -> int | None:
@@ -122,6 +129,14 @@ def episodes(s: Session) -> list[Episode]:
                                float(d.get("duration_s", 0.0)), _name_of(s, gesture_at, int(first), int(last))))
         elif out and kind in RESULT_EVENTS and out[-1].result is None:
             out[-1].result, out[-1].detail, out[-1].result_t_ns = kind, dict(d), t_ns
+        elif out and kind == "answering" and out[-1].result == "recognised" and out[-1].play_start_t_ns is None:
+            out[-1].play_start_t_ns = t_ns + int(float(d.get("approach_s", 0.0)) * 1e9)
+            out[-1].play_s = float(d.get("duration_s", out[-1].duration_s))
+            out[-1].delays_s = dict(zip(d.get("arms") or [], d.get("delays_s") or []))
         elif out and kind in PLAYED_EVENTS and out[-1].played_t_ns is None and out[-1].result is not None:
-            out[-1].played_t_ns = t_ns
+            ep = out[-1]
+            ep.played_t_ns = t_ns
+            if ep.play_start_t_ns is None and "duration_s" in d:  # a trial: the clip ended HOLD_END_S before this
+                ep.play_s = float(d["duration_s"])
+                ep.play_start_t_ns = t_ns - int((HOLD_END_S + ep.play_s) * 1e9)
     return out
