@@ -53,6 +53,12 @@ class SearchConfig:
     move_timeout_s: float = 2.0
     #: A tracked person not seen for this long is lost: sweep again (s).
     lost_timeout_s: float = 2.5
+    #: A lost person is looked for first where they were last seen, this long (s): longer than the
+    #: pause between two gestures, when a person standing still shows nothing that moves.
+    lost_dwell_s: float = 4.0
+    #: No base turn for this long after a person was last seen (s): someone just lost is most likely
+    #: still within the head's reach, and a turn puts them behind the robot; the head sweeps again instead.
+    no_turn_after_seen_s: float = 30.0
     # --- base turns (after a full sweep finds nobody) ---
     #: Base turn after an empty sweep (rad, + is to the robot's left / counter-clockwise); 0 = never turn.
     base_turn_rad: float = math.pi / 2
@@ -92,6 +98,8 @@ class SearchConfig:
         f.number(s, "dwell_s", self.dwell_s, lo=0.0, hi=60.0)
         f.number(s, "move_timeout_s", self.move_timeout_s, lo=0.1, hi=60.0)
         f.number(s, "lost_timeout_s", self.lost_timeout_s, lo=0.1, hi=600.0)
+        f.number(s, "lost_dwell_s", self.lost_dwell_s, lo=0.0, hi=600.0)
+        f.number(s, "no_turn_after_seen_s", self.no_turn_after_seen_s, lo=0.0, hi=3600.0)
         f.number(s, "base_turn_rad", self.base_turn_rad, lo=-2 * math.pi, hi=2 * math.pi)
         f.number(s, "base_turn_wheel_rad_s", self.base_turn_wheel_rad_s, lo=0.0, lo_open=True, hi=100.0)
         f.number(s, "wheel_radius_m", self.wheel_radius_m, lo=0.0, lo_open=True, hi=2.0)

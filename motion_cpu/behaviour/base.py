@@ -15,6 +15,8 @@ from common.modes import BehaviourName
 from motion_cpu.actuation.arbiter import Arbiter
 
 Emit = Callable[..., None]
+#: A suggestion's payload for search: the person was just lost from where the head looks now; look here first.
+LOOK_HERE_FIRST = "look here first"
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from common.config.behaviour import BehaviourConfig
 from common.messages import HandSample, HumanObservation
 from common.modes import BehaviourName
 from motion_cpu.actuation.arbiter import Channel
-from motion_cpu.behaviour.base import BehaviourContext, Suggestion
+from motion_cpu.behaviour.base import LOOK_HERE_FIRST, BehaviourContext, Suggestion
 from motion_cpu.behaviour.gestures import GestureWorker, Job
 from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.presence import Presence
@@ -71,5 +71,5 @@ class FacingBehaviour:
             return pending
         lost_s = self.presence.lost_for_s(now_s)
         if not self.worker.busy and lost_s > self.cfg.person_lost_s:
-            return Suggestion(BehaviourName.SEARCH, f"person out of view for {lost_s:.1f} s")
+            return Suggestion(BehaviourName.SEARCH, f"person out of view for {lost_s:.1f} s", payload=LOOK_HERE_FIRST)
         return None

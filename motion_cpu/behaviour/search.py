@@ -6,7 +6,9 @@ shows up; ``turning`` - after a full sweep found nobody, the base turns by ``bas
 (the wheels, velocity-commanded), then a new sweep starts; ``tracking`` - a person is seen:
 the head servo centres them and follows them as they move. Once centred the behaviour
 suggests interaction (the coordinator follows only under ``auto``); lost for
-``lost_timeout_s``, it sweeps again, starting where the person was last seen.
+``lost_timeout_s``, it first looks ``lost_dwell_s`` where the person was last seen, then
+sweeps again from there; for ``no_turn_after_seen_s`` after a sighting a sweep that finds
+nobody is followed by another sweep, not a base turn.
 """
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ from common.config.search import SearchConfig
 from common.messages import HandSample, HumanObservation
 from common.modes import BehaviourName
 from motion_cpu.actuation.arbiter import Channel
-from motion_cpu.behaviour.base import BehaviourContext, Suggestion
+from motion_cpu.behaviour.base import LOOK_HERE_FIRST, BehaviourContext, Suggestion
 from motion_cpu.behaviour.head_servo import PAN, HeadServo
 
 SWEEPING, TURNING, TRACKING = "sweeping", "turning", "tracking"
@@ -59,14 +61,21 @@ class SearchBehaviour:
         self._turn_until_s = 0.0
         self._active = False
         self._centred_said = False
+        #: Where the head looked when the person was lost (pan, tilt): dwelt at first in the next sweep.
+        self._look_first: tuple[float, float] | None = None
+        self._seen_s: float | None = None  # when a person was last seen in this visit
 
     # --- Behaviour protocol ---
     def enter(self, now_s: float, payload: Any = None) -> None:
         self._active = True
         self.sweeps = self.turns = 0
+        self._look_first, self._seen_s = None, None
         self.servo.reset(now_s)
         self.ctx.arbiter.claim(self.name.value, Channel.HEAD, self._head_request)
         self._start_sweep(now_s)
+        if payload == LOOK_HERE_FIRST:  # interaction lost the person the head faces: look here first
+            self._seen_s = now_s
+            self._look_first_here(now_s)
 
     def exit(self, now_s: float) -> None:
         self._active = False
@@ -110,8 +119,10 @@ class SearchBehaviour:
     def _tick_tracking(self, now_s: float) -> Suggestion | None:
         if self.servo.lost_for_s(now_s) > self.cfg.lost_timeout_s:
             self.ctx.emit("person_lost", lost_for_s=round(self.servo.lost_for_s(now_s), 2))
+            self._seen_s = now_s - self.servo.lost_for_s(now_s)
             self.servo.reset(now_s)
             self._start_sweep(now_s)
+            self._look_first_here(now_s)
             return None
         if self.servo.centred(now_s):
             du, dv = self.servo.error_px or (0.0, 0.0)
@@ -136,14 +147,26 @@ class SearchBehaviour:
         self._order = order
         self._go_to_point(now_s)
 
+    def _look_first_here(self, now_s: float) -> None:
+        """Dwell ``lost_dwell_s`` where the head looks now before the sweep: a person just lost is most likely there."""
+        m = self.ctx.measured()
+        pan, tilt = m.get("head_pan"), m.get("head_tilt")
+        if self.cfg.lost_dwell_s > 0 and pan is not None and tilt is not None and math.isfinite(pan) \
+                and math.isfinite(tilt):
+            self._look_first = (float(pan), float(tilt))
+            self._go_to_point(now_s)
+
+    def _target(self) -> tuple[float, float]:
+        return self._look_first if self._look_first is not None else self.points[self._order[0]]
+
     def _go_to_point(self, now_s: float) -> None:
-        pan, tilt = self.points[self._order[0]]
+        pan, tilt = self._target()
         self.servo.aim(pan, tilt)
         self._point_started_s = now_s
         self._arrived_s = None
 
     def _tick_sweep(self, now_s: float) -> None:
-        target = self.points[self._order[0]]
+        target = self._target()
         if self._arrived_s is None:
             m = self.ctx.measured()
             pan, tilt = m.get("head_pan"), m.get("head_tilt")
@@ -152,14 +175,19 @@ class SearchBehaviour:
             if close or now_s - self._point_started_s >= self.cfg.move_timeout_s:
                 self._arrived_s = now_s
             return
-        if now_s - self._arrived_s < self.cfg.dwell_s:
+        if now_s - self._arrived_s < (self.cfg.lost_dwell_s if self._look_first is not None else self.cfg.dwell_s):
+            return
+        if self._look_first is not None:
+            self._look_first = None
+            self._go_to_point(now_s)
             return
         self._order.pop(0)
         if self._order:
             self._go_to_point(now_s)
             return
         self.sweeps += 1
-        if self.cfg.base_turn_rad == 0.0:
+        seen_lately = self._seen_s is not None and now_s - self._seen_s < self.cfg.no_turn_after_seen_s
+        if self.cfg.base_turn_rad == 0.0 or seen_lately:
             self._start_sweep(now_s)
             return
         self.phase = TURNING

@@ -153,3 +153,33 @@ def test_a_box_that_never_changes_is_not_taken_for_a_person():
     run(world, search, search.cfg.stale_s + search.cfg.lost_timeout_s + 1.0)
     assert "person_lost" in world.event_names() and search.servo.stale > 0
     assert search.phase == "sweeping"
+
+
+def _found_then_gone(**changes):
+    present = {"on": True}
+    world = HeadWorld(person=lambda t: bearing_point(0.2, 0.0) if present["on"] else None)
+    search = make(world, **changes)
+    assert run(world, search, 10.0, until=lambda s: s is not None) is not None
+    present["on"] = False
+    run(world, search, search.cfg.lost_timeout_s + 0.1, until=lambda _: "person_lost" in world.event_names())
+    assert "person_lost" in world.event_names()
+    return world, search
+
+
+def test_a_lost_person_is_looked_for_where_they_were_last_seen_before_the_sweep():
+    world, search = _found_then_gone()
+    lost_pan = world.pose["head_pan"]
+    assert lost_pan == pytest.approx(0.2, abs=0.05)
+    run(world, search, search.cfg.lost_dwell_s - 0.3)
+    assert world.pose["head_pan"] == pytest.approx(lost_pan, abs=0.02)  # still looking there
+    run(world, search, 1.0)  # the move to the nearest point (0.2 rad) and part of its dwell
+    nearest = min(search.points, key=lambda p: abs(p[0] - 0.2))
+    assert world.pose["head_pan"] == pytest.approx(nearest[0], abs=0.05)  # then the sweep, from the nearest point
+
+
+def test_no_base_turn_soon_after_a_person_was_seen_but_later_there_is():
+    world, search = _found_then_gone(no_turn_after_seen_s=40.0)
+    run(world, search, 38.0)
+    assert search.sweeps >= 1 and "base_turn" not in world.event_names()
+    run(world, search, 30.0, until=lambda _: search.phase == TURNING)
+    assert search.phase == TURNING and world.event_names().count("base_turn") == 1
