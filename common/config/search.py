@@ -53,12 +53,15 @@ class SearchConfig:
     move_timeout_s: float = 2.0
     #: A tracked person not seen for this long is lost: sweep again (s).
     lost_timeout_s: float = 2.5
-    #: A lost person is looked for first where they were last seen, this long (s): longer than the
-    #: pause between two gestures, when a person standing still shows nothing that moves.
-    lost_dwell_s: float = 4.0
-    #: No base turn for this long after a person was last seen (s): someone just lost is most likely
-    #: still within the head's reach, and a turn puts them behind the robot; the head sweeps again instead.
-    no_turn_after_seen_s: float = 30.0
+    #: A lost person is looked for first where they were last seen, this long (s; 0 = off): longer
+    #: than the pause between two gestures, when a person standing still shows nothing that moves.
+    #: Off by default: sensing's phantoms are lost too, and the real-process bench got slower with
+    #: 4 s (docs/benchmarks.md, "Human search").
+    lost_dwell_s: float = 0.0
+    #: No base turn for this long after a person was last seen (s; 0 = off): someone just lost is
+    #: most likely within the head's reach, and a turn puts them behind the robot. Off by default,
+    #: for the same reason.
+    no_turn_after_seen_s: float = 0.0
     # --- base turns (after a full sweep finds nobody) ---
     #: Base turn after an empty sweep (rad, + is to the robot's left / counter-clockwise); 0 = never turn.
     base_turn_rad: float = math.pi / 2

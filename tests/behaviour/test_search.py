@@ -167,7 +167,7 @@ def _found_then_gone(**changes):
 
 
 def test_a_lost_person_is_looked_for_where_they_were_last_seen_before_the_sweep():
-    world, search = _found_then_gone()
+    world, search = _found_then_gone(lost_dwell_s=4.0)
     lost_pan = world.pose["head_pan"]
     assert lost_pan == pytest.approx(0.2, abs=0.05)
     run(world, search, search.cfg.lost_dwell_s - 0.3)
