@@ -127,10 +127,11 @@ class SomConfig:
     #: the development set: repetitions at most ~0.3 from their node, other gestures >= ~0.4.
     novelty_threshold: float = 0.35
     #: Interaction answers a gesture with its nearest node's motion when the quantisation error
-    #: is at most this. Development set: known gestures <= 0.27 from their node, never-learned
-    #: ones >= 0.42; but in the live sim loop (two repetitions of unequal size per gesture, the
-    #: hand's raise, gestures cut by a restart) repetitions reach ~0.7 from their node.
-    answer_threshold: float = 0.8
+    #: is at most this; above it the gesture is novel (under ``auto``: an imitation trial).
+    #: Development set: known gestures <= 0.27 from their node, never-learned ones >= 0.42. Live
+    #: auto demo (one repetition per gesture): known repeats <= 0.39, a never-learned circle_cw
+    #: 0.66-0.73 from circle_ccw's node (answered with it at the earlier 0.8, so never learned).
+    answer_threshold: float = 0.5
     #: Knowledge base file inside the motion data directory.
     knowledge_file: str = "knowledge.db"
 
