@@ -35,7 +35,7 @@ def _fidelity(s: Session, ep: Episode, image_size: tuple[int, int]) -> tuple[dic
     if compare_paths is None:
         return None, FIDELITY_NOTE
     uv, ut = figures.person_path(s, ep)
-    arm, xyz, rt, _ = figures.robot_path(s, ep)
+    arm, xyz, rt, _ = figures.compared_path(s, ep)
     if len(uv) < 3 or len(xyz) < 3:
         return None, "no fidelity figure: too few samples of the person's or the robot's hand"
     try:

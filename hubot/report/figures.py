@@ -54,6 +54,20 @@ def robot_path(s: Session, ep: Episode) -> tuple[str, np.ndarray, np.ndarray, li
     return best[0], best[1], times, best[2]
 
 
+def compared_path(s: Session, ep: Episode) -> tuple[str, np.ndarray, np.ndarray, str]:
+    """The robot hand path to compare with the person's: (arm of the learned motion, xyz, sim times, label).
+
+    An answer played on the other arm is the learned motion mirrored through the body's sagittal
+    plane (``docs/behaviour.md``): that hand's path is mirrored back (y -> -y) before it is compared,
+    or a square drawn by the left hand would read as a square drawn backwards.
+    """
+    arm, xyz, times, _ = robot_path(s, ep)
+    own = ep.detail.get("arm") if ep.result == "recognised" else None
+    if own in ("right", "left") and own != arm and len(xyz):
+        return own, xyz * np.array([1.0, -1.0, 1.0]), times, f"robot's {arm} hand, mirrored back"
+    return arm, xyz, times, f"robot's {arm} hand"
+
+
 def fig7(s: Session, ep: Episode, out: Path, n: int = 4) -> str:
     """Head-camera frames with the detected hand marked, beside the robot reproducing it (outside view)."""
     frames = [f for f in range(ep.frames[0], ep.frames[1] + 1) if f in s.camera]
@@ -106,7 +120,7 @@ def fig8(s: Session, out: Path) -> str:
 def fig9_10(s: Session, ep: Episode, out: Path, fidelity: dict[str, Any] | None, note: str) -> str:
     """The person's hand path (image) beside the robot hand's path (front view), with the fidelity."""
     uv, _ = person_path(s, ep)
-    arm, xyz, _, _ = robot_path(s, ep)
+    _, xyz, _, label = compared_path(s, ep)
     fig, (a, b) = plt.subplots(1, 2, figsize=(7.6, 3.4))
     if len(uv):
         a.plot(uv[:, 0], uv[:, 1], "-", color="tab:blue")
@@ -122,7 +136,7 @@ def fig9_10(s: Session, ep: Episode, out: Path, fidelity: dict[str, Any] | None,
     b.set_aspect("equal", adjustable="datalim")
     b.set_xlabel("y (m, robot's left)")
     b.set_ylabel("z (m)")
-    b.set_title(f"robot's {arm} hand (sim truth, seen from the front)", fontsize=8)
+    b.set_title(f"{label} (sim truth, seen from the front)", fontsize=8)
     text = (f"disparity {fidelity['disparity']:.3f}, timing error {fidelity['timing_error']:.3f}, "
             f"direction kept: {fidelity['direction_kept']}" if fidelity else note)
     fig.suptitle(f"Figs. 9-10: {ep.name} (node {ep.node}) - {text}", fontsize=9)

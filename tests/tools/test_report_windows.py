@@ -45,3 +45,22 @@ def test_a_trial_s_path_ends_where_the_player_held_its_last_configuration():
     _, xyz, times, _ = robot_path(s, s.episodes[0])
     assert times[0] == pytest.approx(5.0, abs=0.02) and times[-1] == pytest.approx(7.0, abs=0.02)
     assert np.all(xyz[:, 2] == 0.5)
+
+
+def test_an_answer_played_on_the_other_arm_is_mirrored_back_before_it_is_compared():
+    """A motion learnt on the right arm and played on the left is its mirror image: y is flipped back."""
+    from hubot.report.figures import compared_path
+    events = [(2.9, "gesture", {"frames": [0, 60], "duration_s": 2.0, "behaviour": "answer"}),
+              (3.0, "recognised", {"node": 0, "arm": "right", "answer": "other_arm"}),
+              (3.0, "answering", {"node": 0, "arms": ["left"], "delays_s": [0.0], "duration_s": 2.0, "approach_s": 0.5}),
+              (6.0, "answered", {"node": 0})]
+    s = Session(Path("x.mcap"), "hubot")
+    s.events = [(int(t * S), kind, d) for t, kind, d in events]
+    # The left hand moves along +y while the right rests.
+    s.truth = [(int(t * S), {"sim_time_s": t, "end_effectors": {"right": [0.0, -0.2, 0.2],
+                                                                "left": [0.0, 0.2 + 0.05 * t, 0.3]}})
+               for t in np.arange(0.0, 10.0, 0.01)]
+    s.episodes = episodes(s)
+    arm, xyz, _, label = compared_path(s, s.episodes[0])
+    assert arm == "right" and "left hand, mirrored back" in label
+    assert np.all(xyz[:, 1] < 0) and np.all(np.diff(xyz[:, 1]) < 0)  # mirrored: -y, moving to -y
