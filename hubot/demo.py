@@ -82,9 +82,10 @@ def _known_nodes(cfg: Config) -> set[int]:
 def run(args: argparse.Namespace, passthrough: list[str]) -> int:
     """Run the demo; returns the exit code. ``passthrough`` are the config flags for the children."""
     extra = gesture_overrides(args.gestures) + seed_overrides(args.seed)
+    demo_cfg = config_from(args, extra).demo  # [demo] may come from the file or --set
     if args.quick and not args.gestures:
-        quick = config_from(args, extra).demo.quick_gestures  # [demo] may come from the file or --set
-        extra += [f"sim.gestures={json.dumps(quick)}", "sim.gesture_csv=[]"]
+        extra += [f"sim.gestures={json.dumps(demo_cfg.quick_gestures)}", "sim.gesture_csv=[]"]
+    extra.append(f"sim.person_enter_s={demo_cfg.person_enter_s}")
     cfg = config_from(args, extra)
     limit_s = args.duration_s or (cfg.demo.quick_duration_s if args.quick else cfg.demo.duration_s)
     names = gesture_names(cfg)

@@ -173,6 +173,8 @@ class Observer:
         if kind == "person_lost":
             return f"the robot lost the person ({d.get('lost_for_s')} s)"
         if kind == "base_turn":
+            if "toward the person" in str(d.get("reason", "")):
+                return f"the person is beyond the head's reach: the base turns {d.get('angle_rad')} rad toward them"
             return f"nobody in view after a full sweep: the base turns {d.get('angle_rad')} rad"
         if kind == "unknown_gesture":
             v.recognition = {"node": d.get("nearest_node"), "status": "unknown", "gesture": self._shown}

@@ -20,6 +20,10 @@ class DemoConfig:
     report_reserve_s: float = 35.0
     #: After the last motion the story needed has played, wait this long before stopping (s).
     settle_s: float = 0.5
+    #: The demo's person walks in this long after the sim starts (sets ``sim.person_enter_s``): the
+    #: robot has looked at the room first, as in the paper's story. 0: there from the start, when
+    #: sensing may first see them standing and learn them into its memory of the room.
+    person_enter_s: float = 6.0
     #: The report's MP4: frames per second, longest length (s), and the size of each of its two panes (px).
     video_fps: int = 15
     video_max_s: float = 30.0
@@ -35,6 +39,7 @@ class DemoConfig:
             f.fail(s, "quick_gestures", self.quick_gestures, "must be a non-empty list of gesture names")
         f.number(s, "report_reserve_s", self.report_reserve_s, lo=0.0, hi=3600.0)
         f.number(s, "settle_s", self.settle_s, lo=0.0, hi=60.0)
+        f.number(s, "person_enter_s", self.person_enter_s, lo=0.0, hi=600.0)
         f.number(s, "video_fps", self.video_fps, lo=1, hi=30, integer=True)
         f.number(s, "video_max_s", self.video_max_s, lo=0.0, hi=600.0)
         # H.264 in yuv420p wants even sizes; 16 keeps ffmpeg from resizing.

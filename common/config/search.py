@@ -53,6 +53,11 @@ class SearchConfig:
     move_timeout_s: float = 2.0
     #: A tracked person not seen for this long is lost: sweep again (s).
     lost_timeout_s: float = 2.5
+    #: A person the head cannot centre because it is at its pan limit (still further out by more than
+    #: ``centred_px`` for ``reach_after_s``) is brought within reach by turning the base this much
+    #: toward them (rad; 0 = never), then tracked on.
+    reach_turn_rad: float = 0.6
+    reach_after_s: float = 1.0
     #: A lost person is looked for first where they were last seen, this long (s; 0 = off): longer
     #: than the pause between two gestures, when a person standing still shows nothing that moves.
     #: Off by default: sensing's phantoms are lost too, and the real-process bench got slower with
@@ -102,6 +107,8 @@ class SearchConfig:
         f.number(s, "move_timeout_s", self.move_timeout_s, lo=0.1, hi=60.0)
         f.number(s, "lost_timeout_s", self.lost_timeout_s, lo=0.1, hi=600.0)
         f.number(s, "lost_dwell_s", self.lost_dwell_s, lo=0.0, hi=600.0)
+        f.number(s, "reach_turn_rad", self.reach_turn_rad, lo=0.0, hi=math.pi)
+        f.number(s, "reach_after_s", self.reach_after_s, lo=0.0, hi=60.0)
         f.number(s, "no_turn_after_seen_s", self.no_turn_after_seen_s, lo=0.0, hi=3600.0)
         f.number(s, "base_turn_rad", self.base_turn_rad, lo=-2 * math.pi, hi=2 * math.pi)
         f.number(s, "base_turn_wheel_rad_s", self.base_turn_wheel_rad_s, lo=0.0, lo_open=True, hi=100.0)

@@ -25,6 +25,8 @@ from motion_cpu.behaviour.head_servo import PAN, HeadServo
 SWEEPING, TURNING, TRACKING = "sweeping", "turning", "tracking"
 #: A dwell point is reached when the measured pose is this close (rad).
 ARRIVED_RAD = 0.03
+#: The head counts as at its pan limit this close to it (rad).
+AT_LIMIT_RAD = 0.05
 
 
 def sweep_points(cfg: SearchConfig) -> list[tuple[float, float]]:
@@ -35,10 +37,10 @@ def sweep_points(cfg: SearchConfig) -> list[tuple[float, float]]:
     return [(pan, tilts[k % len(tilts)]) for k, pan in enumerate(pans)]
 
 
-def turn_duration_s(cfg: SearchConfig) -> float:
-    """Time at ``base_turn_wheel_rad_s`` for ``base_turn_rad`` of base yaw (wheels in opposite senses)."""
+def turn_duration_s(cfg: SearchConfig, angle_rad: float | None = None) -> float:
+    """Time at ``base_turn_wheel_rad_s`` for ``angle_rad`` (default ``base_turn_rad``) of base yaw."""
     yaw_rate = 2.0 * cfg.wheel_radius_m * cfg.base_turn_wheel_rad_s / cfg.wheel_track_m
-    return abs(cfg.base_turn_rad) / yaw_rate
+    return abs(cfg.base_turn_rad if angle_rad is None else angle_rad) / yaw_rate
 
 
 class SearchBehaviour:
@@ -64,6 +66,10 @@ class SearchBehaviour:
         #: Where the head looked when the person was lost (pan, tilt): dwelt at first in the next sweep.
         self._look_first: tuple[float, float] | None = None
         self._seen_s: float | None = None  # when a person was last seen in this visit
+        self._turn_rad = cfg.base_turn_rad  # the turn under way: an empty sweep's, or one toward a person
+        self._reach_turn = False             # the turn under way brings a tracked person within reach
+        self._beyond_reach_since: float | None = None
+        self.reach_turns = 0
 
     # --- Behaviour protocol ---
     def enter(self, now_s: float, payload: Any = None) -> None:
@@ -103,7 +109,10 @@ class SearchBehaviour:
         if self.phase == TURNING:
             if now_s >= self._turn_until_s:
                 self.ctx.arbiter.release(self.name.value, (Channel.BASE,))
-                self._start_sweep(now_s)
+                if self._reach_turn:  # the person is within the head's reach now: track on
+                    self._reach_turn, self.phase, self._beyond_reach_since = False, TRACKING, None
+                else:
+                    self._start_sweep(now_s)
             return None
         self._tick_sweep(now_s)
         return None
@@ -111,7 +120,7 @@ class SearchBehaviour:
     def summary(self) -> dict[str, Any]:
         return {"phase": self.phase, "error_px": self._error_list(),
                 "centred": self._active and self.phase == TRACKING and self.servo.centred(self.ctx.clock()),
-                "sweeps": self.sweeps, "turns": self.turns,
+                "sweeps": self.sweeps, "turns": self.turns, "reach_turns": self.reach_turns,
                 "found": self.found, "point": self._order[0] if self._order and self.phase == SWEEPING else None,
                 "servo": self.servo.summary()}
 
@@ -123,6 +132,9 @@ class SearchBehaviour:
             self.servo.reset(now_s)
             self._start_sweep(now_s)
             self._look_first_here(now_s)
+            return None
+        if self._beyond_reach(now_s):
+            self._start_turn(now_s, math.copysign(self.cfg.reach_turn_rad, self._measured_pan()), reach=True)
             return None
         if self.servo.centred(now_s):
             du, dv = self.servo.error_px or (0.0, 0.0)
@@ -190,12 +202,32 @@ class SearchBehaviour:
         if self.cfg.base_turn_rad == 0.0 or seen_lately:
             self._start_sweep(now_s)
             return
+        self._start_turn(now_s, self.cfg.base_turn_rad, reach=False)
+
+    def _beyond_reach(self, now_s: float) -> bool:
+        """The head is at its pan limit and the person still further out, for ``reach_after_s``."""
+        err, pan = self.servo.error_px, self._measured_pan()
+        at_limit = pan >= PAN.upper_rad - AT_LIMIT_RAD or pan <= PAN.lower_rad + AT_LIMIT_RAD
+        out = (self.cfg.reach_turn_rad > 0 and err is not None and at_limit
+               and err[0] * -math.copysign(1.0, pan) > self.cfg.centred_px)  # u right; pan + is left
+        if not out:
+            self._beyond_reach_since = None
+            return False
+        if self._beyond_reach_since is None:
+            self._beyond_reach_since = now_s
+        return now_s - self._beyond_reach_since >= self.cfg.reach_after_s
+
+    def _start_turn(self, now_s: float, angle_rad: float, reach: bool) -> None:
+        """Turn the base on the spot by ``angle_rad`` (+ counter-clockwise); ``reach``: toward a tracked person."""
         self.phase = TURNING
+        self._turn_rad, self._reach_turn = angle_rad, reach
         self.turns += 1
-        self._turn_until_s = now_s + self.turn_s
+        self.reach_turns += int(reach)
+        duration = turn_duration_s(self.cfg, angle_rad)
+        self._turn_until_s = now_s + duration
         self.ctx.arbiter.claim(self.name.value, Channel.BASE, self._base_request)
-        self.ctx.emit("base_turn", angle_rad=round(self.cfg.base_turn_rad, 3), duration_s=round(self.turn_s, 2),
-                      sweeps=self.sweeps)
+        self.ctx.emit("base_turn", angle_rad=round(angle_rad, 3), duration_s=round(duration, 2), sweeps=self.sweeps,
+                      reason="toward the person, beyond the head's reach" if reach else "an empty sweep")
 
     # --- requests (called by the driver's thread) ---
     def _head_request(self, now_s: float) -> dict[str, float]:
@@ -203,7 +235,7 @@ class SearchBehaviour:
 
     def _base_request(self, now_s: float) -> dict[str, float]:
         """Turning on the spot: + base_turn_rad (counter-clockwise) is the right wheel forward, the left back."""
-        w = math.copysign(self.cfg.base_turn_wheel_rad_s, self.cfg.base_turn_rad)
+        w = math.copysign(self.cfg.base_turn_wheel_rad_s, self._turn_rad)
         if self.phase != TURNING or now_s >= self._turn_until_s:
             w = 0.0
         return {"r_wheel": w, "l_wheel": -w}

@@ -21,6 +21,8 @@ from motion_cpu.actuation.limiter import JointLimiter
 from motion_cpu.behaviour.base import BehaviourContext
 
 WIDTH, HEIGHT, HFOV_DEG = 160, 120, 60.0
+#: The base's wheels as in [search] (and sim/urdf/hubot.urdf): yaw rate = (r - l) * radius / track.
+WHEEL_RADIUS_M, WHEEL_TRACK_M = 0.06, 0.34
 FOCAL_PX = (WIDTH / 2) / math.tan(math.radians(HFOV_DEG) / 2)
 
 
@@ -57,6 +59,7 @@ class HeadWorld:
         self.arbiter = Arbiter()
         self.limiter = JointLimiter(JOINTS + WHEELS, 1.0 / self.command_rate_hz)
         self.pose = {"head_pan": 0.0, "head_tilt": 0.0}
+        self.base_yaw = 0.0  # rad, + counter-clockwise: the wheels' commanded speeds integrated
         self.wheels: list[tuple[float, float, float]] = []   # (t, r_wheel, l_wheel) commanded
         self.head_log: list[tuple[float, float, float]] = []  # (t, pan, tilt) commanded = measured here
         self._pending: deque[tuple[float, HumanObservation]] = deque()
@@ -75,7 +78,7 @@ class HeadWorld:
         moving = any(abs(self.pose[k] - self._prev_pose[k]) > 1e-4 for k in self.pose)
         if point is None or (moving and self.blind_while_moving):
             return HumanObservation(frame=self._frame, stamp=t_s, detected=False)
-        u, v, depth = project(point, self.pose["head_pan"], self.pose["head_tilt"])
+        u, v, depth = project(point, self.pose["head_pan"] + self.base_yaw, self.pose["head_tilt"])
         if depth <= 0 or not (0 <= u < WIDTH and 0 <= v < HEIGHT):
             return HumanObservation(frame=self._frame, stamp=t_s, detected=False)
         arm_px = 0.0 if self.frozen_box else 6.0 * math.sin(2 * math.pi * 0.5 * t_s)  # a gesturing arm
@@ -93,6 +96,7 @@ class HeadWorld:
             cmd = self.limiter.step(self.arbiter(self.t_s))
             self.pose = {"head_pan": cmd["head_pan"], "head_tilt": cmd["head_tilt"]}
             self.wheels.append((self.t_s, cmd["r_wheel"], cmd["l_wheel"]))
+            self.base_yaw += (cmd["r_wheel"] - cmd["l_wheel"]) * WHEEL_RADIUS_M / WHEEL_TRACK_M * dt
             self.head_log.append((self.t_s, cmd["head_pan"], cmd["head_tilt"]))
             self.t_s += dt
             if self.t_s >= self._next_frame_s:

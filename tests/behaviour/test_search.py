@@ -183,3 +183,23 @@ def test_no_base_turn_soon_after_a_person_was_seen_but_later_there_is():
     assert search.sweeps >= 1 and "base_turn" not in world.event_names()
     run(world, search, 30.0, until=lambda _: search.phase == TURNING)
     assert search.phase == TURNING and world.event_names().count("base_turn") == 1
+
+
+def test_a_person_beyond_the_head_s_reach_is_brought_within_it_by_turning_the_base_toward_them():
+    """1.6 rad to the right: seen at the edge of the view with the head at its limit (-1.2), never centred by the head
+    alone; the base turns toward them (clockwise) and the head centres them."""
+    world = HeadWorld(person=lambda t: bearing_point(-1.6, 0.0))
+    search = make(world)
+    suggestion = run(world, search, 30.0, until=lambda s: s is not None)
+    assert suggestion is not None and suggestion.behaviour == BehaviourName.INTERACTION
+    turns = [kw for e, kw in world.events if e == "base_turn"]
+    assert turns and turns[-1]["angle_rad"] < 0 and "toward the person" in turns[-1]["reason"]
+    assert search.reach_turns >= 1 and world.base_yaw < -0.3
+    assert world.event_names()[-1] == "person_centred"
+
+
+def test_no_reach_turn_when_disabled():
+    world = HeadWorld(person=lambda t: bearing_point(-1.6, 0.0))
+    search = make(world, reach_turn_rad=0.0)
+    assert run(world, search, 8.0, until=lambda s: s is not None) is None
+    assert search.reach_turns == 0 and "person_centred" not in world.event_names()
