@@ -85,7 +85,8 @@ def run(args: argparse.Namespace, passthrough: list[str]) -> int:
     demo_cfg = config_from(args, extra).demo  # [demo] may come from the file or --set
     if args.quick and not args.gestures:
         extra += [f"sim.gestures={json.dumps(demo_cfg.quick_gestures)}", "sim.gesture_csv=[]"]
-    extra.append(f"sim.person_enter_s={demo_cfg.person_enter_s}")
+    if args.mode == "auto":  # the walk-in is the search's part of the story; pinned modes start with the person there
+        extra.append(f"sim.person_enter_s={demo_cfg.person_enter_s}")
     cfg = config_from(args, extra)
     limit_s = args.duration_s or (cfg.demo.quick_duration_s if args.quick else cfg.demo.duration_s)
     names = gesture_names(cfg)

@@ -20,9 +20,9 @@ class DemoConfig:
     report_reserve_s: float = 35.0
     #: After the last motion the story needed has played, wait this long before stopping (s).
     settle_s: float = 0.5
-    #: The demo's person walks in this long after the sim starts (sets ``sim.person_enter_s``): the
-    #: robot has looked at the room first, as in the paper's story. 0: there from the start, when
-    #: sensing may first see them standing and learn them into its memory of the room.
+    #: Under ``--mode auto`` the demo's person walks in this long after the sim starts (sets
+    #: ``sim.person_enter_s``): the robot has looked at the room first, as in the paper's story. 0:
+    #: there from the start, when sensing may first see them standing and learn them into its memory.
     person_enter_s: float = 6.0
     #: The report's MP4: frames per second, longest length (s), and the size of each of its two panes (px).
     video_fps: int = 15
