@@ -46,10 +46,6 @@ class HeadPrior:
                 self._poses.popleft()
             self.received += 1
 
-    def now(self) -> tuple[float, float] | None:
-        """Where the camera looked ``lag_s`` ago; None if unknown."""
-        return self.at(self._clock() - self.lag_s)
-
     def for_frame(self, arrived_s: float) -> tuple[float, float] | None:
         """Where the camera looked when a frame that came in at ``arrived_s`` was taken (``lag_s`` before)."""
         return self.at(arrived_s - self.lag_s)

@@ -319,10 +319,11 @@ class HumanSearch:
         if frame_p is not None:
             self._seed(frame_p)
         background = self._render()
-        self._follow_light(rgb, background, self._seen_in_view())
+        seen = self._seen_in_view()
+        self._follow_light(rgb, background, seen)
         fg = self._difference(rgb, background)
         if frame_p is None:  # not seeded: only what the memory has seen can differ from it
-            fg &= self._seen_in_view()
+            fg &= seen
         if cv2.countNonZero(fg) > self.cfg.relearn_fraction * fg.size:
             # The whole view changed at once (a jump the turn did not explain, the light switched): start over.
             return self._relearn(rgb, head)

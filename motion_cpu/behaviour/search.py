@@ -52,7 +52,6 @@ class SearchBehaviour:
         self.cfg, self.ctx = cfg, ctx
         self.servo = HeadServo(cfg, image_size_px, ctx.measured)
         self.points = sweep_points(cfg)
-        self.turn_s = turn_duration_s(cfg)
         self.phase = SWEEPING
         self.sweeps = 0          # full sweeps completed in this visit
         self.turns = 0

@@ -27,21 +27,21 @@ class Clock:
 def test_prior_interpolates_by_arrival_time_and_goes_stale():
     clock = Clock()
     prior = HeadPrior(lag_s=0.0, clock=clock)
-    assert prior.now() is None
+    assert prior.for_frame(clock()) is None
     prior.add(HeadPose(pan_rad=0.0, tilt_rad=0.0))
     clock.t += 0.1
     prior.add(HeadPose(pan_rad=-0.2, tilt_rad=0.1, age_s=0.0))  # pan + left: azimuth + right
     assert prior.at(100.05) == pytest.approx((0.1, 0.05))
-    assert prior.now() == pytest.approx((0.2, 0.1))
+    assert prior.for_frame(clock()) == pytest.approx((0.2, 0.1))
     clock.t += 1.0
-    assert prior.now() is None  # nothing recent: no prior
+    assert prior.for_frame(clock()) is None  # nothing recent: no prior
 
 
 def test_prior_takes_the_age_off_and_adds_the_base_turn():
     clock = Clock()
     prior = HeadPrior(lag_s=0.05, clock=clock)
     prior.add(HeadPose(pan_rad=0.1, tilt_rad=-0.2, base_yaw_rad=0.3, age_s=0.05))
-    assert prior.now() == pytest.approx((-0.4, -0.2))
+    assert prior.for_frame(clock()) == pytest.approx((-0.4, -0.2))
 
 
 def test_an_azimuth_past_pi_is_unwrapped_against_the_last_one():
@@ -50,7 +50,7 @@ def test_an_azimuth_past_pi_is_unwrapped_against_the_last_one():
     prior.add(HeadPose(pan_rad=0.0, tilt_rad=0.0, base_yaw_rad=3.1))
     clock.t += 0.02
     prior.add(HeadPose(pan_rad=0.0, tilt_rad=0.0, base_yaw_rad=-3.1))  # the odometry wrapped at +-pi
-    assert prior.now()[0] == pytest.approx(-3.1 - (2 * math.pi - 6.2))
+    assert prior.for_frame(clock())[0] == pytest.approx(-3.1 - (2 * math.pi - 6.2))
 
 
 @pytest.mark.parametrize("payload, says", [
