@@ -85,7 +85,7 @@ class _Protocol(RemoteServerProtocol):
         while self.running:
             try:
                 event = self.recv()
-            except WebsocketClosed:
+            except (WebsocketClosed, OSError):  # the client went (a stop, a kill): not an error of ours
                 break
             if isinstance(event, can.Message):
                 self.bus.send(event)
