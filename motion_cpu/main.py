@@ -100,7 +100,7 @@ class Motion:
         """The three behaviours over one arbiter, one player, one head servo and one gesture worker."""
         seg = cfg.segmentation
         learner = ImitationLearner(cfg, self.kb, (seg.image_width_px, seg.image_height_px))
-        self.player = Player(self.arbiter, self.driver.measured)
+        self.player = Player(self.arbiter, self.driver.measured, self.driver.time_to_reach)
         self.worker = GestureWorker(learner, GestureSegmenter(seg), self.player, self.emit)
         search = SearchBehaviour(cfg.search, self.ctx, learner.image_size)
         head = search.servo  # one head servo: the person stays tracked across behaviour changes

@@ -131,7 +131,11 @@ class FixedRateLoop:
     """Paces a loop at ``rate_hz`` on the monotonic clock until ``stop`` is set; yields each tick's time.
 
     A tick that comes more than ``max_lag_s`` late (a loaded machine, SIGSTOP) drops the debt
-    instead of racing to catch up; ``gap_s`` is the time since the previous tick.
+    instead of racing to catch up; ``gap_s`` is the time since the previous tick, and
+    ``scheduled_s`` the time the tick was due: exactly one period after the previous one (after a
+    dropped debt, the time it restarted). Sample a trajectory at ``scheduled_s``, not at the clock:
+    a tick that runs late must not make the samples uneven (a trajectory generator fed them would
+    see the jitter as velocity).
     """
 
     def __init__(self, rate_hz: float, stop: threading.Event, max_lag_s: float = 0.25,
@@ -139,6 +143,7 @@ class FixedRateLoop:
         self.period_s = 1.0 / rate_hz
         self.stop, self.max_lag_s, self.clock = stop, max_lag_s, clock
         self.gap_s = 0.0
+        self.scheduled_s = 0.0
         self.overruns = 0
 
     def __iter__(self) -> Iterator[float]:
@@ -147,6 +152,7 @@ class FixedRateLoop:
         while not self.stop.is_set():
             now = self.clock()
             self.gap_s = 0.0 if last_s is None else now - last_s
+            self.scheduled_s = next_s
             last_s = now
             yield now
             next_s += self.period_s

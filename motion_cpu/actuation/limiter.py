@@ -14,7 +14,7 @@ import logging
 import math
 from typing import Mapping, Sequence
 
-from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization
+from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization, Trajectory
 
 from common.joints import Joint
 from common.ratelimit import RateLimitedLog
@@ -44,7 +44,6 @@ class JointLimiter:
                                                for v in self._velocity_joint]
         self._inp.synchronization = Synchronization.No
         self._wanted = [0.0] * n
-        self._previous_wanted: list[float] | None = None
         self.errors = 0
         self.braked = 0
         # One-joint velocity-interface generator that plans stops (for the position-limit check).
@@ -71,7 +70,6 @@ class JointLimiter:
         self._inp.current_acceleration = [0.0] * n
         # Wanted: hold here (position joints) and stand still (wheels).
         self._wanted = [0.0 if w else p for p, w in zip(pos, self._velocity_joint)]
-        self._previous_wanted = None
 
     @property
     def commanded(self) -> dict[str, float]:
@@ -86,6 +84,28 @@ class JointLimiter:
     @property
     def accelerations(self) -> dict[str, float]:
         return dict(zip(self.names, self._inp.current_acceleration))
+
+    def time_to_reach(self, goal: Mapping[str, float]) -> float:
+        """Time (s) the generator needs from its current state to come to rest at ``goal`` (its position joints
+        named there, clamped to their limits), at the joint table's limits: a joint still moving the other
+        way first has to stop, which a distance alone does not tell."""
+        longest = 0.0
+        for i, joint in enumerate(self.joints):
+            value = goal.get(joint.name)
+            if self._velocity_joint[i] or value is None or not math.isfinite(value):
+                continue
+            inp = InputParameter(1)
+            inp.current_position = [self._inp.current_position[i]]
+            inp.current_velocity = [self._inp.current_velocity[i]]
+            inp.current_acceleration = [self._inp.current_acceleration[i]]
+            inp.target_position, inp.target_velocity, inp.target_acceleration = [joint.clamp(float(value))], [0.0], [0.0]
+            inp.max_velocity = [joint.max_velocity_rad_s]
+            inp.max_acceleration = [max(joint.max_acceleration_rad_s2, abs(inp.current_acceleration[0]))]
+            inp.max_jerk = [joint.max_jerk_rad_s3]
+            trajectory = Trajectory(1)
+            if Ruckig(1).calculate(inp, trajectory) in (Result.Working, Result.Finished):
+                longest = max(longest, trajectory.duration)
+        return longest
 
     def _target(self, wanted: Mapping[str, float]) -> None:
         """Take the finite wanted values (clamped to the limits); others keep their last value."""
@@ -108,19 +128,13 @@ class JointLimiter:
                 target_pos.append(0.0)
                 target_vel.append(self._wanted[i])
                 continue
+            # Every target is approached to arrive at rest, a streamed one (a clip being played) too.
+            # Arriving with the stream's own velocity lags less, but a clip's velocity jumps (its
+            # start from rest, the corners between its configurations): the time-optimal way to pass
+            # a point just ahead at speed then backs away first for a run-up, and the arm drew
+            # strokes that were not in the clip (docs/behaviour.md, "Following a clip").
             target_pos.append(self._wanted[i])
-            # A streamed target (a clip being played) moves: follow it with its own velocity when
-            # that is feasible, so tracking does not lag behind; a jump is approached at rest.
-            v = 0.0
-            if self._previous_wanted is not None:
-                v = (self._wanted[i] - self._previous_wanted[i]) / self.period_s
-                if abs(v) > joint.max_velocity_rad_s * 0.9:
-                    v = 0.0
-                at_limit = self._wanted[i] <= joint.lower_rad or self._wanted[i] >= joint.upper_rad
-                if at_limit:
-                    v = 0.0
-            target_vel.append(v)
-        self._previous_wanted = list(self._wanted)
+            target_vel.append(0.0)
         self._inp.target_position = target_pos
         self._inp.target_velocity = target_vel
         self._inp.target_acceleration = [0.0] * n

@@ -19,6 +19,8 @@ from motion_cpu.actuation.arbiter import ARM_CHANNEL, Arbiter
 #: Shortest approach to a clip's first configuration, and the share of a joint's speed limit used.
 MIN_APPROACH_S = 0.5
 APPROACH_SPEED_SHARE = 0.5
+#: Added to the command stream's own time to the first configuration: the servos settle.
+APPROACH_SETTLE_S = 0.1
 #: The last configuration is held this long before the arm is freed.
 HOLD_END_S = 0.3
 #: A clip is slowed down until it asks at most this share of any joint's speed and acceleration limit,
@@ -106,10 +108,16 @@ def approach_time_s(start: Mapping[str, float | None], goal: Mapping[str, float]
 
 
 class Player:
-    """Plays clips on the arm channels of an arbiter under one owner name."""
+    """Plays clips on the arm channels of an arbiter under one owner name.
 
-    def __init__(self, arbiter: Arbiter, measured: Callable[[], Mapping[str, float | None]]) -> None:
-        self.arbiter, self._measured = arbiter, measured
+    ``time_to_reach`` (the servo driver's) tells how long the command stream needs to come to rest
+    at a clip's first configuration from where it is: an arm still returning from the last clip
+    must stop first. The approach lasts at least that long, so the clip starts where it begins.
+    """
+
+    def __init__(self, arbiter: Arbiter, measured: Callable[[], Mapping[str, float | None]],
+                 time_to_reach: Callable[[Mapping[str, float]], float] | None = None) -> None:
+        self.arbiter, self._measured, self._time_to_reach = arbiter, measured, time_to_reach
         self._lock = threading.Lock()
         self._ends: dict[str, tuple[str, float]] = {}  # arm -> (owner, end time)
         #: How long the last ``play`` spent approaching the clips' first configurations (s).
@@ -125,8 +133,12 @@ class Player:
         clips = [(c.slowed(slowdown), d * slowdown) for c, d in clips]
         self.last_slowdown = slowdown
         # One approach for all, so clips without a delay start together (same phase).
-        approach_s = max(approach_time_s(measured, dict(zip(ARM_JOINTS[c.arm], c.trajectory_rad[0])))
-                         for c, _ in clips)
+        approach_s = 0.0
+        for c, _ in clips:
+            first = dict(zip(ARM_JOINTS[c.arm], c.trajectory_rad[0].tolist()))
+            approach_s = max(approach_s, approach_time_s(measured, first))
+            if self._time_to_reach is not None:
+                approach_s = max(approach_s, self._time_to_reach(first) + APPROACH_SETTLE_S)
         self.last_approach_s = approach_s
         end_all = now_s
         for clip, delay_s in clips:

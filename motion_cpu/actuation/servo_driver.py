@@ -8,6 +8,7 @@ any pause the limiter restarts from the measured pose, so nothing jumps. See doc
 """
 from __future__ import annotations
 
+import collections
 import itertools
 import logging
 import math
@@ -37,6 +38,10 @@ BY_ANY_NAME = {j.name: j for j in ALL}
 FRAME_KIND = {proto.JointCommandFrame: "JointCommand", proto.WheelCommandFrame: "WheelCommand"}
 
 __all__ = ["JointHealth", "ServoDriver", "TrajectorySource"]
+
+
+#: Ticks the command loop's timing statistics cover (10 s at 100 Hz).
+LOOP_STATS_TICKS = 1000
 
 
 class ServoDriver:
@@ -82,6 +87,10 @@ class ServoDriver:
         self.reseeds = 0
         self.cycles = 0
         self.last_cycle_s: float | None = None
+        #: The command loop's recent tick gaps and lateness (s), for the state's ``command_loop``.
+        self._gaps: collections.deque[float] = collections.deque(maxlen=LOOP_STATS_TICKS)
+        self._lateness: collections.deque[float] = collections.deque(maxlen=LOOP_STATS_TICKS)
+        self._loop: FixedRateLoop | None = None
         self._counter = 0
         self._estop_counter = itertools.count(1)
         self._last_ok_send_s: float | None = None
@@ -155,24 +164,33 @@ class ServoDriver:
 
     # -- the command path -----------------------------------------------------------------------
     def _tx_loop(self) -> None:
-        loop = FixedRateLoop(self.cfg.command_rate_hz, self._stop, max_lag_s=0.5, clock=self.clock)
+        loop = self._loop = FixedRateLoop(self.cfg.command_rate_hz, self._stop, max_lag_s=0.5, clock=self.clock)
         for now in loop:
             try:
-                self.step(now, loop.gap_s)
+                self.step(now, loop.gap_s, loop.scheduled_s)
             except Exception:  # a bug here must not end the stream silently: the servos would just hold
                 self.cycle_errors += 1
                 if self.cycle_errors in (1, 10, 100) or self.cycle_errors % 1000 == 0:
                     log.exception("command cycle failed (%d so far)", self.cycle_errors)
 
-    def step(self, now_s: float, gap_s: float = 0.0) -> None:
-        """One command cycle at ``now_s``, ``gap_s`` after the previous one (the tx thread's body)."""
+    def step(self, now_s: float, gap_s: float = 0.0, scheduled_s: float | None = None) -> None:
+        """One command cycle at ``now_s``, ``gap_s`` after the previous one (the tx thread's body).
+
+        The trajectory source is sampled at ``scheduled_s``, the tick's place on the loop's fixed
+        schedule (default ``now_s``): the limiter steps one period per cycle, so its targets must be
+        one period apart too, however late the thread got to run.
+        """
         self.last_cycle_s = now_s  # progress of the loop itself, e-stop or not (the watchdog feed)
+        sample_s = now_s if scheduled_s is None else scheduled_s
+        if gap_s > 0.0:
+            self._gaps.append(gap_s)
+        self._lateness.append(max(0.0, now_s - sample_s))
         with self._cycle_lock:
-            self._cycle(now_s, gap_s)
+            self._cycle(now_s, gap_s, sample_s)
         self.events.flush()
 
-    def _cycle(self, now_s: float, gap_s: float) -> None:
-        """One command cycle: liveness, re-seeding, source, limiter, clamp, one frame per streamable node."""
+    def _cycle(self, now_s: float, gap_s: float, sample_s: float) -> None:
+        """One command cycle: liveness, re-seeding, source (at ``sample_s``), limiter, clamp, one frame per node."""
         self._liveness(now_s)
         if self._estop:
             self._last_ok_send_s = None
@@ -189,7 +207,7 @@ class ServoDriver:
         with self._lock:
             self._apply_reseeds_locked()
             holding = self.hold_reason is not None
-        wanted = {} if holding else self._wanted(now_s)
+        wanted = {} if holding else self._wanted(sample_s)
         self._counter = (self._counter + 1) & 0xFF
         attempted = sent = 0
         for j in ALL:
@@ -399,6 +417,16 @@ class ServoDriver:
                 return None
             return pan.position_rad, tilt.position_rad, max(0.0, now_s - min(pan.last_state_s, tilt.last_state_s))
 
+    def time_to_reach(self, goal: Mapping[str, float]) -> float:
+        """Time (s) the command stream needs to bring these joints to rest at ``goal`` from where it is now
+        (:meth:`JointLimiter.time_to_reach`, joint by joint; the longest)."""
+        longest = 0.0
+        for name, value in goal.items():
+            joint = BY_NAME.get(name)
+            if joint is not None:
+                longest = max(longest, self._limiters[joint.node_id].time_to_reach({name: value}))
+        return longest
+
     def wheel_velocities(self) -> dict[str, float | None]:
         """Last reported velocity of each wheel (rad/s; None before its first state)."""
         with self._lock:
@@ -437,4 +465,15 @@ class ServoDriver:
                     "implausible_states": self.implausible_states, "rejected_frames": self.rejected_frames,
                     "rejected_targets": self.rejected_targets, "send_errors": self._tx.errors,
                     "reseeds": self.reseeds, "lost": sorted(h.name for h in self.health.values()
-                                                            if h.ever_alive and not h.alive_flag)}
+                                                            if h.ever_alive and not h.alive_flag),
+                    "command_loop": self.loop_report()}
+
+    def loop_report(self) -> dict[str, float | int | None]:
+        """The command loop's timing over its last ``LOOP_STATS_TICKS`` ticks (ms): tick gaps and lateness."""
+        gaps, late = sorted(self._gaps), sorted(self._lateness)
+
+        def q(xs: list[float], f: float) -> float | None:
+            return None if not xs else round(1000.0 * xs[min(len(xs) - 1, int(f * len(xs)))], 2)
+        return {"period_ms": round(1000.0 * self.period_s, 2), "gap_ms_p50": q(gaps, 0.5), "gap_ms_p99": q(gaps, 0.99),
+                "gap_ms_max": q(gaps, 1.0), "late_ms_p99": q(late, 0.99), "late_ms_max": q(late, 1.0),
+                "overruns": 0 if self._loop is None else self._loop.overruns}
