@@ -1,14 +1,18 @@
 """Benchmark: reproduction fidelity of every library gesture (and CSV gestures), both arms, before and after.
 
-Run ``python -m bench.bench_fidelity [GESTURE.csv ...]`` (or ``--quick``). For each gesture and
+Run ``python -m bench.bench_fidelity [GESTURE.csv ...]`` (or ``--quick``; ``--stack`` runs every
+library gesture through the real processes instead and prints the report's Figs. 9-10 figures,
+``bench/results/fidelity_stack.json``). For each gesture and
 arm: the glove path as the camera sees it -> SSGA-2 targets -> plan -> the clip the player
 plays (configuration i at times_s[i], linear in joint space between them) sampled at 100 Hz
 -> forward kinematics -> :func:`evaluation.fidelity.compare_paths` against the glove path.
 "before": m = 10 configurations evenly by arc length, spread evenly over the gesture's
 duration; "after": m and the times chosen from the gesture (``Ssga2Config.follow_gesture``).
-"limited": the "after" clip streamed at 100 Hz through the actuator path's trajectory
-generator (``motion_cpu.actuation.limiter.JointLimiter``: the joint table's velocity,
-acceleration and jerk limits), as the servos will be commanded. Each gesture is shown at the
+"limited": as the robot plays it: planned within the joint limits (``motion_cpu.planning.fit``:
+smaller where the gesture is too fast for the arm at full size; the planned size is printed),
+smoothed (``motion_cpu.actuation.clip``) and streamed at 100 Hz through the actuator path's
+trajectory generator (``motion_cpu.actuation.limiter.JointLimiter``: the joint table's
+velocity, acceleration and jerk limits), as the servos will be commanded. Each gesture is shown at the
 library's even phase speed and with a varied speed profile (the hand speeding up and
 slowing down, +-40 %). Writes ``bench/results/fidelity.json``.
 """
@@ -34,6 +38,7 @@ from common.joints import ARM_JOINTS, BY_NAME  # noqa: E402
 from motion_cpu.actuation.limiter import JointLimiter  # noqa: E402
 from motion_cpu.actuation.player import Clip  # noqa: E402
 from motion_cpu.planning import kinematics, ssga2  # noqa: E402
+from motion_cpu.planning.fit import plan_within_limits  # noqa: E402
 from motion_cpu.planning.targets import gesture_targets, image_path_to_targets  # noqa: E402
 from sim.gesture_library import GESTURE_NAMES, generate, load_csv  # noqa: E402
 from bench.report import write_json  # noqa: E402
@@ -61,24 +66,33 @@ def limited(arm: str, q: np.ndarray) -> np.ndarray:
     return np.array([[otg.step(dict(zip(names, row)))[n] for n in names] for row in q])
 
 
-def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """The robot hand path (k, 3) and its times (k,) as the player would play the plan; and m."""
-    after = stage != "before"
+def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """The robot hand path (k, 3) and its times (k,) as the player would play the plan; m; the planned size."""
     cfg = Ssga2Config()
     duration = float(t[-1] - t[0])
-    if after:
-        targets, times = gesture_targets(uv, t, arm, config=cfg)
-        res = ssga2.plan(targets, arm, seed=seed, config=cfg, times_s=times)
-        clip = Clip(arm, res.trajectory_rad, res.times_s)
-    else:
+    scale = 1.0
+    if stage == "before":
         targets = image_path_to_targets(uv, arm, 10, config=replace(cfg, intermediate_points=10))
         res = ssga2.plan(targets, arm, seed=seed, config=cfg)
         clip = Clip.spread(arm, res.trajectory_rad, duration)
+        clip = Clip(arm, clip.trajectory_rad, clip.times_s, smoothing_s=0.0)
+    else:
+        targets, times = gesture_targets(uv, t, arm, config=cfg)
+
+        def plan_for(goal, warm):
+            return ssga2.plan(goal, arm, seed=seed, config=cfg, times_s=times, initial=warm)
+        if stage == "after":  # as planned: the timed configurations, linear between them
+            res = plan_for(targets, None)
+            clip = Clip(arm, res.trajectory_rad, res.times_s, smoothing_s=0.0)
+        else:  # as played: fitted to the joint limits, smoothed, slowed if it must be, through the limiter
+            res, scale = plan_within_limits(targets, arm, plan_for, cfg.min_scale)
+            clip = Clip(arm, res.trajectory_rad, res.times_s)
+            clip = clip.slowed(clip.slowdown_for_limits())
     ts = np.arange(0.0, clip.duration_s + 1e-9, 1.0 / PLAYBACK_HZ)
     q = np.array([clip.at(x) for x in ts])
     if stage == "limited":
         q = limited(arm, q)
-    return kinematics.forward(arm, q), ts, len(res.trajectory_rad)
+    return kinematics.forward(arm, q), ts, len(res.trajectory_rad), scale
 
 
 def gestures(csv_paths: list[str], quick: bool) -> list[tuple[str, np.ndarray]]:
@@ -94,13 +108,58 @@ def gestures(csv_paths: list[str], quick: bool) -> list[tuple[str, np.ndarray]]:
     return out
 
 
+def stack(gesture_names: list[str], duration_s: float, seed: int) -> dict:
+    """Every gesture through the real stack: ``hubot demo`` (CAN bridge, motion, sim, sensing) in imitation
+    (the right arm reproduces what it learns), then in interaction on the same knowledge base with every
+    answer on the other arm (the left hand, mirrored back); each report's Figs. 9-10 figures."""
+    import json
+    import subprocess
+    import tempfile
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="hubot-fidelity-") as tmp:
+        for mode, extra in (("imitation", []), ("interaction", ["--set", "behaviour.answer_policy=other_arm"])):
+            out = Path(tmp) / mode
+            cmd = [sys.executable, "-m", "hubot.cli", "demo", "--plain", "--no-record", "--mode", mode,
+                   "--gestures", ",".join(gesture_names), "--seed", str(seed), "--duration-s", str(duration_s),
+                   "--set", f"motion.data_dir={tmp}/data", "--out", str(out), *extra]
+            print(f"  {' '.join(cmd[2:])}", file=sys.stderr, flush=True)
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s + 180)
+            if proc.returncode != 0:
+                raise SystemExit(f"hubot demo --mode {mode} failed ({proc.returncode}):\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
+            summary = json.loads((out / "summary.json").read_text())
+            rows += [dict(r, mode=mode) for r in summary.get("fidelity", [])]
+    print("Fidelity through the stack (sim truth: the robot's hand against the person's glove, Figs. 9-10)")
+    print(f"{'mode':<12} {'gesture':<13} {'hand':<32} {'disp':>6} {'timing':>6} {'dir':>3}")
+    for r in rows:
+        print(f"{r['mode']:<12} {r['gesture'] or '?':<13} {r.get('hand', '?'):<32} {r['disparity']:>6.3f} "
+              f"{r['timing_error']:>6.1%} {'yes' if r['direction_kept'] else 'NO':>3}")
+    summary = {"rows": len(rows),
+               "disparity_max": max((r["disparity"] for r in rows), default=None),
+               "timing_error_max": max((r["timing_error"] for r in rows), default=None),
+               "direction_kept_all": all(r["direction_kept"] for r in rows),
+               "gestures_measured": sorted({(r["gesture"], r["mode"]) for r in rows if r["gesture"]})}
+    print(f"worst disparity {summary['disparity_max']}, worst timing error {summary['timing_error_max']}, "
+          f"direction kept everywhere: {summary['direction_kept_all']}, {summary['rows']} reproductions")
+    return {"python": platform.python_version(), "rows": rows, "summary": summary}
+
+
 def main(argv: list[str] | None = None) -> dict:
     """Every gesture x speed profile x arm, before and after; print the table, write the JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("csv", nargs="*", help="gesture CSV files (columns x,y or t,x,y; see sim/gesture_library.py)")
     ap.add_argument("--quick", action="store_true", help="3 gestures, even speed only")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--stack", action="store_true",
+                    help="through the real processes instead (hubot demo in imitation, then interaction); library "
+                         "gestures only")
+    ap.add_argument("--seed", type=int, default=0, help="--stack: the sim's seed")
     args = ap.parse_args(argv)
+    if args.stack:
+        names = list(GESTURE_NAMES[:3] if args.quick else GESTURE_NAMES)
+        out = stack(names, 40.0 + 9.0 * len(names), args.seed)
+        write_json(args.out.with_name("fidelity_stack.json") if args.out == RESULTS else args.out, out)
+        return out
     rows = []
     warps = (0.0,) if args.quick else (0.0, 0.4)
     for g, (name, path_xy) in enumerate(gestures(args.csv, args.quick)):
@@ -110,25 +169,25 @@ def main(argv: list[str] | None = None) -> dict:
                 row = {"gesture": name, "speed": "varied" if warp else "even", "arm": arm}
                 for stage in ("before", "after", "limited"):
                     t0 = time.process_time()
-                    xyz, ts, m = reproduce(uv, t, arm, stage, seed=g)
+                    xyz, ts, m, scale = reproduce(uv, t, arm, stage, seed=g)
                     plan_s = time.process_time() - t0
                     fid = compare_paths(uv, t, xyz, ts, arm)
                     row[stage] = {"m": m, "disparity": fid.disparity, "timing_error": fid.timing_error,
                                   "timing_error_mean": fid.timing_error_mean, "direction_kept": fid.direction_kept,
-                                  "rotation_deg": fid.rotation_deg, "time_ms": plan_s * 1000.0}
+                                  "rotation_deg": fid.rotation_deg, "time_ms": plan_s * 1000.0, "scale": scale}
                 rows.append(row)
         print(f"  done {name}", file=sys.stderr, flush=True)
     print("Fidelity: glove path -> targets -> SSGA-2 -> played clip -> FK hand path, against the glove path")
     print(f"{'gesture':<13} {'speed':<6} {'arm':<5} | {'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} | "
-          f"{'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} {'ms':>5} | {'disp':>6} {'timing':>6} {'dir':>3}")
-    print(f"{'':<26} | {'before (m=10, untimed)':<22} | {'after (follows the gesture)':<28} | limited")
+          f"{'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} {'ms':>5} | {'disp':>6} {'timing':>6} {'dir':>3} {'size':>5}")
+    print(f"{'':<26} | {'before (m=10, untimed)':<22} | {'after (follows the gesture)':<28} | as played")
     for r in rows:
         b, a, lim = r["before"], r["after"], r["limited"]
         print(f"{r['gesture']:<13} {r['speed']:<6} {r['arm']:<5} | {b['m']:>2} {b['disparity']:>6.3f} "
               f"{b['timing_error']:>6.1%} {'yes' if b['direction_kept'] else 'NO':>3} | {a['m']:>2} "
               f"{a['disparity']:>6.3f} {a['timing_error']:>6.1%} {'yes' if a['direction_kept'] else 'NO':>3} "
               f"{a['time_ms']:>5.0f} | {lim['disparity']:>6.3f} {lim['timing_error']:>6.1%} "
-              f"{'yes' if lim['direction_kept'] else 'NO':>3}")
+              f"{'yes' if lim['direction_kept'] else 'NO':>3} {lim['scale']:>5.2f}")
     summary = {}
     for stage in ("before", "after", "limited"):
         got = [r[stage] for r in rows]

@@ -29,18 +29,23 @@ class Joint:
         return min(max(position_rad, self.lower_rad), self.upper_rad)
 
 
+#: The arms' jerk limit (rad/s^3): an arm reaches its full acceleration in 27 ms. At the head's 60 a
+#: person's wave or up-and-down at the person's own tempo would not fit the arm (docs/behaviour.md,
+#: "Following a clip"); the acceleration limit is what keeps the arm gentle.
+ARM_JERK_RAD_S3 = 300.0
+
 JOINTS: tuple[Joint, ...] = (
     Joint("head_pan", 1, -1.20, 1.20, 2.0, "head"),
     Joint("head_tilt", 2, -0.50, 0.60, 2.0, "head"),
-    Joint("r_shoulder_pitch", 3, -0.80, 3.00, 2.5, "right_arm"),
-    Joint("r_shoulder_roll", 4, -0.30, 2.50, 2.5, "right_arm"),
-    Joint("r_upper_arm_yaw", 5, -1.50, 1.50, 3.0, "right_arm"),
-    Joint("r_elbow", 6, 0.00, 2.40, 3.0, "right_arm"),
+    Joint("r_shoulder_pitch", 3, -0.80, 3.00, 2.5, "right_arm", max_jerk_rad_s3=ARM_JERK_RAD_S3),
+    Joint("r_shoulder_roll", 4, -0.30, 2.50, 2.5, "right_arm", max_jerk_rad_s3=ARM_JERK_RAD_S3),
+    Joint("r_upper_arm_yaw", 5, -1.50, 1.50, 3.0, "right_arm", max_jerk_rad_s3=ARM_JERK_RAD_S3),
+    Joint("r_elbow", 6, 0.00, 2.40, 3.0, "right_arm", max_jerk_rad_s3=ARM_JERK_RAD_S3),
     Joint("r_gripper", 7, 0.00, 0.80, 2.0, "right_gripper"),
-    Joint("l_shoulder_pitch", 8, -0.80, 3.00, 2.5, "left_arm"),
-    Joint("l_shoulder_roll", 9, -0.30, 2.50, 2.5, "left_arm"),
-    Joint("l_upper_arm_yaw", 10, -1.50, 1.50, 3.0, "left_arm"),
-    Joint("l_elbow", 11, 0.00, 2.40, 3.0, "left_arm"),
+    Joint("l_shoulder_pitch", 8, -0.80, 3.00, 2.5, "left_arm", max_jerk_rad_s3=ARM_JERK_RAD_S3),
+    Joint("l_shoulder_roll", 9, -0.30, 2.50, 2.5, "left_arm", max_jerk_rad_s3=ARM_JERK_RAD_S3),
+    Joint("l_upper_arm_yaw", 10, -1.50, 1.50, 3.0, "left_arm", max_jerk_rad_s3=ARM_JERK_RAD_S3),
+    Joint("l_elbow", 11, 0.00, 2.40, 3.0, "left_arm", max_jerk_rad_s3=ARM_JERK_RAD_S3),
     Joint("l_gripper", 12, 0.00, 0.80, 2.0, "left_gripper"),
 )
 

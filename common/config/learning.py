@@ -150,6 +150,9 @@ class SomConfig:
             f.fail(s, "knowledge_file", self.knowledge_file, "must be a bare file name (it lives in motion.data_dir)")
 
 
+FIT_TO_LIMITS = ("shrink", "slow")
+
+
 @dataclass
 class Ssga2Config:
     """SSGA-2, the arm-trajectory GA, eq. (5)-(7), and the hand-path -> target mapping."""
@@ -194,9 +197,17 @@ class Ssga2Config:
     target_center_out_m: float = 0.08
     #: Half-size (m) of the square region the image maps onto (the image's larger side).
     target_half_size_m: float = 0.12
+    #: A gesture too fast for the arm at its demonstrated size and tempo (it would ask more than the
+    #: clip's share of a joint's speed, acceleration or jerk limit): "shrink" plans it smaller, down to
+    #: ``min_scale``, so it keeps the person's tempo and shape; "slow" keeps the size and plays it
+    #: slower. Either way the player slows whatever still does not fit (docs/learning.md).
+    fit_to_limits: str = "shrink"
+    min_scale: float = 0.3
 
     def __post_init__(self) -> None:
         s = "ssga2"
+        f.choice(s, "fit_to_limits", self.fit_to_limits, FIT_TO_LIMITS)
+        f.number(s, "min_scale", self.min_scale, lo=0.05, hi=1.0)
         f.number(s, "population", self.population, lo=4, hi=100000, integer=True)
         f.number(s, "evaluations", self.evaluations, lo=1, hi=10_000_000, integer=True)
         f.number(s, "intermediate_points", self.intermediate_points, lo=2, hi=1000, integer=True)

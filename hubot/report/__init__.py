@@ -35,14 +35,15 @@ def _fidelity(s: Session, ep: Episode, image_size: tuple[int, int]) -> tuple[dic
     if compare_paths is None:
         return None, FIDELITY_NOTE
     uv, ut = figures.person_path(s, ep)
-    arm, xyz, rt, _ = figures.compared_path(s, ep)
+    arm, xyz, rt, hand = figures.compared_path(s, ep)
     if len(uv) < 3 or len(xyz) < 3:
         return None, "no fidelity figure: too few samples of the person's or the robot's hand"
     try:
         r = compare_paths(uv, ut, xyz, rt, arm, image_size=image_size)
     except (HubotError, ValueError, ArithmeticError) as err:  # paths it cannot compare (too short, still)
         return None, f"no fidelity figure for {ep.name}: {err}"
-    return {"gesture": ep.name, "disparity": _r(r.disparity), "timing_error": _r(r.timing_error),
+    return {"gesture": ep.name, "episode": ep.index + 1, "result": ep.result, "answer": ep.detail.get("answer"),
+            "hand": hand, "disparity": _r(r.disparity), "timing_error": _r(r.timing_error),
             "direction_kept": bool(r.direction_kept)}, ""
 
 

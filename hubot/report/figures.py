@@ -30,7 +30,8 @@ def person_path(s: Session, ep: Episode) -> tuple[np.ndarray, np.ndarray]:
 
 
 def robot_path(s: Session, ep: Episode) -> tuple[str, np.ndarray, np.ndarray, list[dict]]:
-    """The arm that moved most while the robot played the gesture: (arm, xyz (n, 3) m, sim times, truths).
+    """The arm that played the gesture's motion: (arm, xyz (n, 3) m, sim times, truths). For an answer it is
+    the first arm the motion's ``answering`` event names; for a trial, the arm that moved most.
 
     The window is the played gesture itself, from the motion's events: it starts after the approach to
     the first configuration (an answer's ``approach_s``; a trial's clip ends ``HOLD_END_S`` before its
@@ -40,7 +41,9 @@ def robot_path(s: Session, ep: Episode) -> tuple[str, np.ndarray, np.ndarray, li
     if ep.result_t_ns is None or ep.played_t_ns is None:
         return "right", np.zeros((0, 3)), np.zeros(0), []
     best: tuple[str, np.ndarray, list[dict]] = ("right", np.zeros((0, 3)), [])
-    for arm in ("right", "left"):
+    # An answer's first arm plays this node's motion (the other one, in a combination, another motion).
+    arms = list(ep.delays_s)[:1] or ["right", "left"]
+    for arm in arms:
         if ep.play_start_t_ns is not None and ep.play_s:
             t0 = ep.play_start_t_ns + int(ep.delays_s.get(arm, 0.0) * 1e9)
             truths = s.truth_between(t0, t0 + int(ep.play_s * 1e9))

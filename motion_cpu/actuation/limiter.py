@@ -46,6 +46,8 @@ class JointLimiter:
         self._wanted = [0.0] * n
         self.errors = 0
         self.braked = 0
+        #: Periods in which a joint stepped straight to its wanted value (a stream within the limits).
+        self.passed = 0
         # One-joint velocity-interface generator that plans stops (for the position-limit check).
         self._brake_otg = Ruckig(1, period_s)
         self._brake_inp = InputParameter(1)
@@ -68,6 +70,7 @@ class JointLimiter:
         self._inp.current_position = pos
         self._inp.current_velocity = [0.0] * n
         self._inp.current_acceleration = [0.0] * n
+        self._step_velocity = [0.0] * n
         # Wanted: hold here (position joints) and stand still (wheels).
         self._wanted = [0.0 if w else p for p, w in zip(pos, self._velocity_joint)]
 
@@ -128,11 +131,11 @@ class JointLimiter:
                 target_pos.append(0.0)
                 target_vel.append(self._wanted[i])
                 continue
-            # Every target is approached to arrive at rest, a streamed one (a clip being played) too.
-            # Arriving with the stream's own velocity lags less, but a clip's velocity jumps (its
-            # start from rest, the corners between its configurations): the time-optimal way to pass
-            # a point just ahead at speed then backs away first for a run-up, and the arm drew
-            # strokes that were not in the clip (docs/behaviour.md, "Following a clip").
+            # A target the joint can step to within its limits is taken as it is (a smoothed clip
+            # being played: followed exactly, every joint in step). Any other is approached to
+            # arrive at rest: arriving with a stream's own velocity instead made the time-optimal
+            # move back away for a run-up wherever that velocity jumped, and the arm drew strokes
+            # that were not in the clip (docs/behaviour.md, "Following a clip").
             target_pos.append(self._wanted[i])
             target_vel.append(0.0)
         self._inp.target_position = target_pos
@@ -140,16 +143,42 @@ class JointLimiter:
         self._inp.target_acceleration = [0.0] * n
         previous = (list(self._inp.current_position), list(self._inp.current_velocity),
                     list(self._inp.current_acceleration))
+        direct = self._direct_steps()
         result = self._otg.update(self._inp, self._out)
         if result in (Result.Working, Result.Finished):
             self._out.pass_to_input(self._inp)
+            if direct:
+                pos, vel, acc = (list(self._inp.current_position), list(self._inp.current_velocity),
+                                 list(self._inp.current_acceleration))
+                for i, (p, v, a) in direct.items():
+                    pos[i], vel[i], acc[i] = p, v, a
+                self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = pos, vel, acc
+                self.passed += 1
             self._keep_stoppable(previous)
         else:
             # No valid motion from here (should not happen within limits): brake to a stop in place.
             self.errors += 1
             self._rlog.warning("otg", "trajectory generator: %s; braking in place", result)
             self._brake()
+        self._step_velocity = [(p1 - p0) / self.period_s for p0, p1 in zip(previous[0], self._inp.current_position)]
         return self.commanded
+
+    def _direct_steps(self) -> dict[int, tuple[float, float, float]]:
+        """Position joints whose wanted value is one period away within the velocity, acceleration and jerk
+        limits (finite differences, as a servo or a monitor sees the stream): their next state, by index."""
+        out = {}
+        dt = self.period_s
+        for i, joint in enumerate(self.joints):
+            if self._velocity_joint[i]:
+                continue
+            p, v, a = self._inp.current_position[i], self._inp.current_velocity[i], self._inp.current_acceleration[i]
+            nv = (self._wanted[i] - p) / dt
+            na = (nv - v) / dt
+            seen = (nv - self._step_velocity[i]) / dt  # the acceleration a monitor of the stream would see
+            if abs(nv) <= joint.max_velocity_rad_s and abs(na) <= joint.max_acceleration_rad_s2 \
+                    and abs(seen) <= joint.max_acceleration_rad_s2 and abs(na - a) <= joint.max_jerk_rad_s3 * dt:
+                out[i] = (self._wanted[i], nv, na)
+        return out
 
     def _stop_extent(self, i: int, p: float, v: float, a: float, steps: int = 0) -> tuple[float, float, float, float]:
         """Braking joint ``i`` to rest from (p, v, a): the range it sweeps, and its state one period on."""

@@ -1,20 +1,20 @@
 """Play learned arm motions: a ``Clip`` per arm, claimed on the arbiter, timed like the demonstration.
 
-Each clip first approaches its first configuration from where the arm is, then passes
-through its timed configurations (linear in joint space between them), holds the last one
-briefly and frees the arm, which the trajectory generator then brings back to rest. A clip
-may start later than the others (a phase offset for both-arm answers).
+Each clip (``clip.py``: timed configurations, smoothed) first approaches its first
+configuration from where the arm is, then plays, holds the last one briefly and frees the
+arm, which the trajectory generator then brings back to rest. A clip may start later than
+the others (a phase offset for both-arm answers).
 """
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
 from typing import Callable, Mapping
-
-import numpy as np
 
 from common.joints import ARM_JOINTS, BY_NAME
 from motion_cpu.actuation.arbiter import ARM_CHANNEL, Arbiter
+from motion_cpu.actuation.clip import Clip
+
+__all__ = ["Clip", "Player", "approach_time_s"]
 
 #: Shortest approach to a clip's first configuration, and the share of a joint's speed limit used.
 MIN_APPROACH_S = 0.5
@@ -23,78 +23,6 @@ APPROACH_SPEED_SHARE = 0.5
 APPROACH_SETTLE_S = 0.1
 #: The last configuration is held this long before the arm is freed.
 HOLD_END_S = 0.3
-#: A clip is slowed down until it asks at most this share of any joint's speed and acceleration limit,
-#: so the trajectory generator can follow it closely (past the limits it would cut corners).
-LIMIT_SHARE = 0.8
-
-
-@dataclass(frozen=True)
-class Clip:
-    """One arm's motion: ``trajectory_rad`` (m, 4) reached at ``times_s`` (m,) seconds from the start."""
-
-    arm: str
-    trajectory_rad: np.ndarray
-    times_s: np.ndarray
-
-    def __post_init__(self) -> None:
-        traj = np.asarray(self.trajectory_rad, dtype=float)
-        times = np.asarray(self.times_s, dtype=float)
-        if self.arm not in ARM_JOINTS:
-            raise ValueError(f"Clip.arm: {self.arm!r} is not an arm")
-        if traj.ndim != 2 or traj.shape[1] != 4 or len(traj) < 2:
-            raise ValueError(f"Clip.trajectory_rad: shape {traj.shape}, expected (m>=2, 4)")
-        if times.shape != (len(traj),) or not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
-            raise ValueError("Clip.times_s: one strictly increasing finite time per configuration")
-        if not np.all(np.isfinite(traj)):
-            raise ValueError("Clip.trajectory_rad: not finite")
-        object.__setattr__(self, "trajectory_rad", traj)
-        object.__setattr__(self, "times_s", times - times[0])
-
-    @classmethod
-    def spread(cls, arm: str, trajectory_rad: np.ndarray, duration_s: float) -> "Clip":
-        """An untimed trajectory spread evenly over ``duration_s``."""
-        traj = np.asarray(trajectory_rad, dtype=float)
-        return cls(arm, traj, np.linspace(0.0, max(duration_s, 0.5), len(traj)))
-
-    @classmethod
-    def of(cls, arm: str, trajectory_rad: np.ndarray, times_s: np.ndarray | None, duration_s: float) -> "Clip":
-        """A clip from a plan or a stored motion: timed when times are known, spread otherwise."""
-        if times_s is None or len(times_s) != len(trajectory_rad):
-            return cls.spread(arm, trajectory_rad, duration_s)
-        return cls(arm, trajectory_rad, times_s)
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.times_s[-1])
-
-    def at(self, t_s: float) -> np.ndarray:
-        """The arm's 4 joint positions ``t_s`` after the clip's start (held at both ends)."""
-        return np.array([np.interp(t_s, self.times_s, self.trajectory_rad[:, k]) for k in range(4)])
-
-    def slowdown_for_limits(self, share: float = LIMIT_SHARE) -> float:
-        """How much slower the clip must play for each joint to stay within ``share`` of its speed and
-        acceleration limits (1.0: it fits as it is). Playing it uniformly slower keeps its shape and
-        the shape of its speed profile; only the tempo changes."""
-        dt = np.diff(self.times_s)
-        joints = [BY_NAME[n] for n in ARM_JOINTS[self.arm]]
-        vmax = np.array([j.max_velocity_rad_s for j in joints]) * share
-        amax = np.array([j.max_acceleration_rad_s2 for j in joints]) * share
-        v = np.diff(self.trajectory_rad, axis=0) / dt[:, None]
-        factor = float(np.max(np.abs(v) / vmax))
-        if len(v) > 1:
-            a = np.diff(v, axis=0) / ((dt[1:] + dt[:-1]) / 2)[:, None]
-            factor = max(factor, float(np.sqrt(np.max(np.abs(a) / amax))))  # a scales with 1/s^2
-        return max(1.0, factor)
-
-    def slowed(self, factor: float) -> "Clip":
-        """The same clip played ``factor`` times slower."""
-        return self if factor == 1.0 else Clip(self.arm, self.trajectory_rad, self.times_s * factor)
-
-    def on_other_arm(self) -> "Clip":
-        """The same motion mirrored through the body's sagittal plane onto the other arm."""
-        from motion_cpu.planning.kinematics import mirror_to_other_arm
-        other = "left" if self.arm == "right" else "right"
-        return Clip(other, mirror_to_other_arm(self.trajectory_rad), self.times_s)
 
 
 def approach_time_s(start: Mapping[str, float | None], goal: Mapping[str, float]) -> float:

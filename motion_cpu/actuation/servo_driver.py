@@ -8,7 +8,6 @@ any pause the limiter restarts from the measured pose, so nothing jumps. See doc
 """
 from __future__ import annotations
 
-import collections
 import itertools
 import logging
 import math
@@ -18,6 +17,7 @@ import time
 from typing import Callable, Mapping
 
 import can
+import numpy as np
 
 from common.can import protocol as proto
 from common.can.io import FixedRateLoop, Receiver, Sender
@@ -87,9 +87,11 @@ class ServoDriver:
         self.reseeds = 0
         self.cycles = 0
         self.last_cycle_s: float | None = None
-        #: The command loop's recent tick gaps and lateness (s), for the state's ``command_loop``.
-        self._gaps: collections.deque[float] = collections.deque(maxlen=LOOP_STATS_TICKS)
-        self._lateness: collections.deque[float] = collections.deque(maxlen=LOOP_STATS_TICKS)
+        #: The command loop's recent tick gaps and lateness (s), for the state's ``command_loop``: fixed rings
+        #: (allocated once, so a long run or a flood grows nothing).
+        self._gaps = np.full(LOOP_STATS_TICKS, np.nan)
+        self._lateness = np.full(LOOP_STATS_TICKS, np.nan)
+        self._ticks = 0
         self._loop: FixedRateLoop | None = None
         self._counter = 0
         self._estop_counter = itertools.count(1)
@@ -182,9 +184,10 @@ class ServoDriver:
         """
         self.last_cycle_s = now_s  # progress of the loop itself, e-stop or not (the watchdog feed)
         sample_s = now_s if scheduled_s is None else scheduled_s
-        if gap_s > 0.0:
-            self._gaps.append(gap_s)
-        self._lateness.append(max(0.0, now_s - sample_s))
+        slot = self._ticks % LOOP_STATS_TICKS
+        self._gaps[slot] = gap_s if gap_s > 0.0 else np.nan
+        self._lateness[slot] = max(0.0, now_s - sample_s)
+        self._ticks += 1
         with self._cycle_lock:
             self._cycle(now_s, gap_s, sample_s)
         self.events.flush()
@@ -470,10 +473,10 @@ class ServoDriver:
 
     def loop_report(self) -> dict[str, float | int | None]:
         """The command loop's timing over its last ``LOOP_STATS_TICKS`` ticks (ms): tick gaps and lateness."""
-        gaps, late = sorted(self._gaps), sorted(self._lateness)
+        gaps, late = np.sort(self._gaps[np.isfinite(self._gaps)]), np.sort(self._lateness[np.isfinite(self._lateness)])
 
-        def q(xs: list[float], f: float) -> float | None:
-            return None if not xs else round(1000.0 * xs[min(len(xs) - 1, int(f * len(xs)))], 2)
+        def q(xs: np.ndarray, f: float) -> float | None:
+            return None if not len(xs) else round(1000.0 * float(xs[min(len(xs) - 1, int(f * len(xs)))]), 2)
         return {"period_ms": round(1000.0 * self.period_s, 2), "gap_ms_p50": q(gaps, 0.5), "gap_ms_p99": q(gaps, 0.99),
                 "gap_ms_max": q(gaps, 1.0), "late_ms_p99": q(late, 0.99), "late_ms_max": q(late, 1.0),
                 "overruns": 0 if self._loop is None else self._loop.overruns}

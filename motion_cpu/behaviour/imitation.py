@@ -55,7 +55,7 @@ class ImitationBehaviour(FacingBehaviour):
                            "quantisation_error": round(result.quantisation_error, 4),
                            "fitness": round(plan.fitness, 5), "mean_error_mm": round(plan.mean_error_m * 1000, 2),
                            "evaluations": plan.evaluations, "plan_ms": round(plan_ms, 1),
-                           "configurations": int(len(plan.trajectory_rad))}
+                           "configurations": int(len(plan.trajectory_rad)), "scale": round(result.scale, 3)}
         self.ctx.emit("trial", **self.last_trial)
         if alive():
             clip = Clip.of(result.arm, plan.trajectory_rad, getattr(plan, "times_s", None), gesture.duration_s)

@@ -14,6 +14,7 @@ import numpy as np
 
 from common.config import Config
 from motion_cpu.planning import ssga2
+from motion_cpu.planning.fit import plan_within_limits
 from motion_cpu.learning.encoding import encode_gesture, encoding_length
 from motion_cpu.learning.fsnn import Fsnn
 from common.errors import KnowledgeBaseError
@@ -40,6 +41,8 @@ class TrialResult:
     quantisation_error: float
     plan: ssga2.PlanResult
     arm: str
+    #: Size of the planned gesture against the demonstrated one (< 1: shrunk to fit the joint limits).
+    scale: float = 1.0
 
 
 class ImitationLearner:
@@ -93,9 +96,14 @@ class ImitationLearner:
         if best is not None and best.arm == arm and not match.is_new:
             initial = ssga2.resample_trajectory(best.trajectory_rad, best.times_s,
                                                 times_s if times_s is not None else np.linspace(0, 1, len(targets)))
-        plan = ssga2.plan(targets, arm, initial=initial, seed=self.trials, evaluations=self.cfg.ssga2.evaluations,
-                          population=self.cfg.ssga2.population, start=start_rad, config=self.cfg.ssga2,
-                          times_s=times_s)
+        def plan_for(goal: np.ndarray, warm: np.ndarray | None) -> ssga2.PlanResult:
+            return ssga2.plan(goal, arm, initial=initial if warm is None else warm, seed=self.trials,
+                              evaluations=self.cfg.ssga2.evaluations, population=self.cfg.ssga2.population,
+                              start=start_rad, config=self.cfg.ssga2, times_s=times_s)
+        if self.cfg.ssga2.fit_to_limits == "shrink" and times_s is not None:
+            plan, scale = plan_within_limits(targets, arm, plan_for, self.cfg.ssga2.min_scale)
+        else:
+            plan, scale = plan_for(targets, None), 1.0
         if self.kb.array("encoding_version") is None:
             with self.kb.transaction():
                 self.kb.put_array("encoding_version", np.array([ENCODING_VERSION]))
@@ -104,6 +112,6 @@ class ImitationLearner:
                                         som_weights=self.som.weights, som_hits=self.som.hits,
                                         fsnn_weights=self.fsnn.weights)
         self.trials += 1
-        log.info("trial %d: node %d (%s), fitness %.4f, mean error %.1f mm", trial_id, match.node,
-                 "new" if match.is_new else "known", plan.fitness, plan.mean_error_m * 1000)
-        return TrialResult(trial_id, match.node, match.is_new, match.quantisation_error, plan, arm)
+        log.info("trial %d: node %d (%s), fitness %.4f, mean error %.1f mm, size %.2f", trial_id, match.node,
+                 "new" if match.is_new else "known", plan.fitness, plan.mean_error_m * 1000, scale)
+        return TrialResult(trial_id, match.node, match.is_new, match.quantisation_error, plan, arm, scale)

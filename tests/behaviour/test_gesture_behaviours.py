@@ -144,9 +144,19 @@ def test_exit_stops_what_plays_and_frees_the_arms(rig):
 
 def test_clip_plays_its_timed_configurations_and_mirrors_onto_the_other_arm():
     traj = np.array([[0.2, 0.3, 0.1, 0.5], [0.8, 0.6, -0.2, 1.0], [0.4, 0.2, 0.3, 0.7]])
-    clip = Clip("right", traj, np.array([0.0, 0.2, 1.0]))
-    assert np.allclose(clip.at(0.2), traj[1]) and np.allclose(clip.at(0.6), (traj[1] + traj[2]) / 2)
-    assert np.allclose(clip.at(5.0), traj[2])
+    linear = Clip("right", traj, np.array([0.0, 0.2, 1.0]), smoothing_s=0.0)
+    assert np.allclose(linear.at(0.2), traj[1]) and np.allclose(linear.at(0.6), (traj[1] + traj[2]) / 2)
+    assert np.allclose(linear.at(5.0), traj[2])
+    clip = Clip("right", traj, np.array([0.0, 0.2, 1.0]))  # smoothed: the same motion, its corners rounded
+    assert clip.duration_s == pytest.approx(1.0 + 2 * clip.lead_s) and clip.lead_s == pytest.approx(clip.smoothing_s / 2, abs=0.006)
+    assert np.array_equal(clip.at(0.0), traj[0]) and np.array_equal(clip.at(clip.duration_s), traj[2])
+    lead = clip.lead_s
+    assert np.allclose(clip.at(lead + 0.6), (traj[1] + traj[2]) / 2, atol=1e-6)  # mid-segment: as it was
+    assert np.abs(clip.at(lead + 0.2) - traj[1]).max() < 0.1  # the corner: rounded, not cut
+    # A velocity step (at most twice the fastest segment's speed) is spread over a box of about lead_s.
+    fastest = np.abs(np.diff(traj, axis=0) / np.diff([0.0, 0.2, 1.0])[:, None]).max()
+    v = np.diff(clip.table, axis=0) / 0.005
+    assert np.abs(np.diff(v, axis=0)).max() / 0.005 <= 2 * fastest / clip.lead_s
     other = clip.on_other_arm()
     assert other.arm == "left" and np.allclose(other.on_other_arm().trajectory_rad, traj)
     with pytest.raises(ValueError):

@@ -151,3 +151,13 @@ def test_a_clip_played_while_the_arm_still_returns_starts_where_it_begins():
         now += PERIOD_S
     error = max(abs(q[n] - first[n]) for n in ARM)
     assert error < 0.01, f"the clip started {error:.3f} rad away from its first configuration"
+
+
+def test_a_clip_within_the_joint_limits_is_followed_exactly_every_joint_in_step():
+    fast = up_down_clip()
+    assert max(fast.limit_ratios()) > 1.0  # as demonstrated, it asks too much of the shoulder
+    clip = fast.slowed(fast.slowdown_for_limits())
+    assert max(clip.limit_ratios()) <= 1.0 + 1e-3
+    t, q = follow(clip)
+    want = np.array([clip.at(x) for x in t])
+    assert np.abs(q - want).max() < 1e-9, f"off the clip by {np.abs(q - want).max():.2e} rad"

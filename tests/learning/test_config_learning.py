@@ -20,6 +20,8 @@ from common.errors import ConfigError
     (Ssga2Config, {"mutation_min_rad": 0.5, "mutation_max_rad": 0.1}, "mutation_max_rad"),
     (Ssga2Config, {"eta": float("nan")}, "eta"),
     (Ssga2Config, {"population": 2.5}, "population"),
+    (Ssga2Config, {"fit_to_limits": "fast"}, "fit_to_limits"),
+    (Ssga2Config, {"min_scale": 0.0}, "min_scale"),
     (SegmentationConfig, {"min_duration_s": 5.0, "max_duration_s": 4.0}, "max_duration_s"),
     (SegmentationConfig, {"rest_s": 0}, "rest_s"),
 ])

@@ -198,7 +198,8 @@ def test_a_trial_on_a_known_node_starts_from_its_stored_trajectory(tmp_path):
     from motion_cpu.planning.fitness import TrajectoryFitness
     from motion_cpu.planning.targets import gesture_targets
 
-    cfg = Config()
+    # Planned at the demonstrated size (a wave is fitted smaller by default, and the fit re-plans).
+    cfg = replace(Config(), ssga2=Ssga2Config(fit_to_limits="slow"))
     gesture = _wave_gesture()
     with KnowledgeBase(tmp_path) as kb:
         learner = ImitationLearner(cfg, kb, (160, 120))
@@ -206,7 +207,7 @@ def test_a_trial_on_a_known_node_starts_from_its_stored_trajectory(tmp_path):
         assert first.is_new and np.array_equal(kb.node(first.node).times_s, first.plan.times_s)
         stored = kb.node(first.node)
         # A tiny budget for the repeat: from the neutral pose it could not start anywhere near.
-        learner.cfg = replace(cfg, ssga2=Ssga2Config(evaluations=200, population=100))
+        learner.cfg = replace(cfg, ssga2=Ssga2Config(evaluations=200, population=100, fit_to_limits="slow"))
         second = learner.trial(gesture, "right")
         assert not second.is_new and second.node == first.node
         targets, times = gesture_targets(gesture.path_uv, gesture.timestamps_s, "right")

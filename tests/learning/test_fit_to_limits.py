@@ -1,0 +1,70 @@
+"""A gesture too fast for the arm: planned smaller, played at the person's tempo, its shape kept.
+
+End to end below the processes: the library gesture as the camera sees it -> targets ->
+SSGA-2 within the joint limits (``motion_cpu.planning.fit``) -> the smoothed clip -> the
+actuator path's limiter at the command rate -> forward kinematics, against the glove path.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from common.config.learning import Ssga2Config
+from common.joints import ARM_JOINTS, BY_NAME
+from evaluation.fidelity import compare_paths
+from evaluation.synthetic_gestures import plane_to_image
+from motion_cpu.actuation.clip import Clip
+from motion_cpu.actuation.limiter import JointLimiter
+from motion_cpu.planning import kinematics, ssga2
+from motion_cpu.planning.fit import limit_ratio, plan_within_limits
+from motion_cpu.planning.targets import gesture_targets
+from sim.gesture_library import generate
+
+RATE_HZ, PERIOD_S = 30.0, 0.01
+CFG = Ssga2Config()
+
+
+def demonstration(name: str, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    path = generate(name, duration_s=duration_s, rate_hz=RATE_HZ)
+    return plane_to_image(path), np.arange(len(path)) / RATE_HZ
+
+
+def played(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
+    """The hand path (k, 3) the servos are commanded through, and its times."""
+    names = ARM_JOINTS[clip.arm]
+    limiters = [JointLimiter([BY_NAME[n]], PERIOD_S) for n in names]
+    for lim, n, v in zip(limiters, names, clip.at(0.0)):
+        lim.reset({n: v})
+    t = np.arange(0.0, clip.duration_s + 1e-9, PERIOD_S)
+    q = np.array([[lim.step(dict(zip(names, clip.at(x))))[n] for lim, n in zip(limiters, names)] for x in t])
+    return kinematics.forward(clip.arm, q), t
+
+
+def plan_gesture(uv, t, arm, shrink: bool):
+    targets, times = gesture_targets(uv, t, arm, config=CFG)
+
+    def plan_for(goal, warm):
+        return ssga2.plan(goal, arm, seed=1, config=CFG, times_s=times, initial=warm)
+    return plan_within_limits(targets, arm, plan_for, CFG.min_scale) if shrink else (plan_for(targets, None), 1.0)
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+@pytest.mark.parametrize("name", ["up_down", "wave"])
+def test_a_gesture_too_fast_for_the_arm_keeps_its_shape_and_the_person_s_tempo(name, arm):
+    uv, t = demonstration(name, 2.5)
+    full, _ = plan_gesture(uv, t, arm, shrink=False)
+    assert limit_ratio(full, arm) > 1.0, "at full size the gesture should ask too much of the arm"
+    plan, scale = plan_gesture(uv, t, arm, shrink=True)
+    assert CFG.min_scale <= scale < 1.0 and limit_ratio(plan, arm) <= 1.0
+    clip = Clip(arm, plan.trajectory_rad, plan.times_s)
+    assert clip.slowdown_for_limits() == 1.0
+    xyz, tt = played(clip)
+    fid = compare_paths(uv, t, xyz, tt, arm)
+    assert fid.disparity <= 0.05 and fid.direction_kept, fid
+    assert fid.timing_error <= 0.10, fid
+
+
+def test_a_gesture_the_arm_can_follow_is_planned_at_full_size():
+    uv, t = demonstration("circle_cw", 5.0)
+    plan, scale = plan_gesture(uv, t, "right", shrink=True)
+    assert scale == 1.0 and limit_ratio(plan, "right") <= 1.0
