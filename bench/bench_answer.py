@@ -66,9 +66,11 @@ def main() -> int:
             for k in range(rounds):
                 wait_for(lambda: arms_at_rest(stack), 30, "the arms at rest", step_s=0.1)
                 stream = samples(shape("circle_cw", 100 + k), DURATION_S)
-                close_at = closing_index(stream, cfg.segmentation)
                 sent: dict[int, float] = {}
                 publish(stack.session, stack.keys.sensing_hand, stream, on_sample=lambda i, t: sent.__setitem__(i, t))
+                # The samples now carry the stamps they were sent with, as the motion's segmenter saw them: the
+                # same segmenter on them names the sample that closed the gesture there.
+                close_at = closing_index(stream, cfg.segmentation)
                 t_close = sent[close_at]
                 t_first = wait_for(lambda: first_moving_command(stack.monitor.decoded(t_close - 0.05), t_close), 30,
                                    "the answer's first command")

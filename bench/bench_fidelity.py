@@ -63,7 +63,11 @@ def limited(arm: str, q: np.ndarray) -> np.ndarray:
     names = ARM_JOINTS[arm]
     otg = JointLimiter([BY_NAME[n] for n in names], 1.0 / PLAYBACK_HZ)
     otg.reset(dict(zip(names, q[0])))
-    return np.array([[otg.step(dict(zip(names, row)))[n] for n in names] for row in q])
+    out = []
+    for row in q:  # one command period per sample
+        cmd = otg.step(dict(zip(names, row)))
+        out.append([cmd[n] for n in names])
+    return np.array(out)
 
 
 def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) -> tuple[np.ndarray, np.ndarray, int, float]:

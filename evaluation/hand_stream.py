@@ -14,15 +14,19 @@ from motion_cpu.behaviour.segmentation import GestureSegmenter
 
 
 def samples(path_uv: np.ndarray, duration_s: float, *, rate_hz: float = 30.0, rest_s: float = 1.0,
-            first_frame: int = 0, t0_s: float = 0.0) -> list[HandSample]:
-    """The path drawn over ``duration_s`` (uniform in time), then ``rest_s`` with the hand hidden."""
+            hidden_before_s: float = 0.5, first_frame: int = 0, t0_s: float = 0.0) -> list[HandSample]:
+    """``hidden_before_s`` with the hand out of view (a segmenter that joins a stream arms only after the
+    hand rested or was out of view), the path drawn over ``duration_s`` (uniform in time), then ``rest_s``
+    with the hand hidden."""
+    lead = int(round(hidden_before_s * rate_hz))
+    out = [HandSample(frame=first_frame + k, stamp=t0_s + k / rate_hz, found=False) for k in range(lead)]
     n = max(2, int(round(duration_s * rate_hz)))
     s = np.linspace(0.0, len(path_uv) - 1, n)
     idx = np.arange(len(path_uv))
     u, v = np.interp(s, idx, path_uv[:, 0]), np.interp(s, idx, path_uv[:, 1])
-    out = [HandSample(frame=first_frame + k, stamp=t0_s + k / rate_hz, found=True, u=float(u[k]), v=float(v[k]),
-                      score=1.0) for k in range(n)]
-    for k in range(n, n + int(round(rest_s * rate_hz))):
+    out += [HandSample(frame=first_frame + k, stamp=t0_s + k / rate_hz, found=True, u=float(u[k - lead]),
+                       v=float(v[k - lead]), score=1.0) for k in range(lead, lead + n)]
+    for k in range(lead + n, lead + n + int(round(rest_s * rate_hz))):
         out.append(HandSample(frame=first_frame + k, stamp=t0_s + k / rate_hz, found=False))
     return out
 
