@@ -56,7 +56,8 @@ def _trial_rows(s: Session) -> list[dict[str, Any]]:
                      "status": ("new" if d.get("new") else "known") if e.result == "trial" else
                      ("known" if e.result == "recognised" else None),
                      "fitness": d.get("fitness"), "mean_error_mm": d.get("mean_error_mm"),
-                     "evaluations": d.get("evaluations"), "plan_ms": d.get("plan_ms"), "answer": d.get("answer"),
+                     "evaluations": d.get("evaluations"), "plan_ms": d.get("plan_ms"), "scale": d.get("scale"),
+                     "answer": d.get("answer"),
                      "duration_s": e.duration_s,
                      "to_result_s": end_s(e.result_t_ns), "to_played_s": end_s(e.played_t_ns)})
     return rows
