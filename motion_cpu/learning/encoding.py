@@ -64,15 +64,10 @@ def transition_flow(spikes: np.ndarray, decay: float) -> np.ndarray:
     spikes = np.asarray(spikes, dtype=float)
     batch = spikes[None] if spikes.ndim == 2 else spikes
     n = batch.shape[2]
-    trace = np.zeros((len(batch), n))
-    counts = np.zeros((len(batch), n, n))
-    prev = np.zeros((len(batch), n))
-    for t in range(batch.shape[1]):
-        p = batch[:, t]
-        trace = decay * trace + prev
-        if p.any():
-            counts += trace[:, :, None] * p[:, None, :]
-        prev = p
+    traces = np.zeros_like(batch)  # e(t) for every step, then all the T[j, i] sums in one product
+    for t in range(1, batch.shape[1]):
+        traces[:, t] = decay * traces[:, t - 1] + batch[:, t - 1]
+    counts = np.swapaxes(traces, 1, 2) @ batch  # (V, N, T) @ (V, T, N): T[j, i] = sum_t e_j(t) p_i(t)
     idx = np.arange(n)
     counts[:, idx, idx] = 0.0
     flow = counts - np.swapaxes(counts, 1, 2)

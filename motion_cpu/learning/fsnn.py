@@ -98,11 +98,12 @@ class Fsnn:
         views, frames = paths_px.shape[:2]
         h, h_ref, p = (np.zeros((views, self.n)) for _ in range(3))
         spikes = np.zeros((views, frames, self.n))
+        d2 = ((paths_px[:, :, None, 0] - self.centres_px[:, 0]) ** 2
+              + (paths_px[:, :, None, 1] - self.centres_px[:, 1]) ** 2)
+        h_ext = np.exp(-d2 / cfg.sigma_px ** 2)  # eq. (3), every view and step at once: (V, T, N)
         for t in range(frames):
-            d2 = np.sum((paths_px[:, t, None, :] - self.centres_px[None]) ** 2, axis=-1)
-            h_ext = np.exp(-d2 / cfg.sigma_px ** 2)  # eq. (3)
             h_ref = cfg.gamma_ref * h_ref - cfg.refractory_r * p
-            h = np.tanh(cfg.gamma_syn * h + p @ self.weights + h_ext + h_ref)  # eq. (1)
+            h = np.tanh(cfg.gamma_syn * h + p @ self.weights + h_ext[:, t] + h_ref)  # eq. (1)
             p = (h >= cfg.threshold).astype(float)  # eq. (2)
             spikes[:, t] = p
         return spikes
