@@ -9,7 +9,9 @@ from pathlib import Path
 
 from helpers import REPO, free_port, stack_flags
 
-GESTURES = ["circle_cw", "circle_ccw"]
+#: A circle and the gesture the arm once could not follow (its strokes at the person's tempo exceed the
+#: joint limits at full size): the report's fidelity figures must show both reproduced.
+GESTURES = ["circle_cw", "up_down"]
 
 
 @dataclass

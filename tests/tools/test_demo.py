@@ -35,6 +35,11 @@ def test_demo_ends_by_itself_with_a_report(first_demo):
     for f in s["figures"]:
         assert (first_demo.report / f["file"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert s["video"]["file"] and (first_demo.report / s["video"]["file"]).stat().st_size > 10_000
+    # Figs. 9-10 through the real stack: the robot's hand (sim truth) draws the person's gesture.
+    reproduced = [f for f in s["fidelity"] if f["result"] == "trial"]
+    assert {f["gesture"] for f in reproduced} >= set(GESTURES), s["fidelity"]
+    for f in reproduced:
+        assert f["disparity"] <= 0.1 and f["direction_kept"], f
 
 
 def test_a_second_run_recognises_what_the_first_learned(first_demo, second_demo):
