@@ -6,7 +6,9 @@ acceleration to the wanted target. So a stop, a mode change, a new clip or a rel
 never steps past a joint's velocity, acceleration or jerk limit: the command blends from
 where the joint is. Position joints (head, arms, grippers) take a position target; the
 wheels take a velocity target. Joints move independently (no time synchronisation), each
-time-optimally.
+time-optimally. A position target that is one period away within the joint's speed,
+acceleration and jerk limits is taken as it is, so a stream that fits the limits (a smoothed
+clip) is followed exactly; every other target is approached to arrive at rest.
 """
 from __future__ import annotations
 
