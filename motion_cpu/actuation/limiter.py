@@ -146,9 +146,17 @@ class JointLimiter:
         previous = (list(self._inp.current_position), list(self._inp.current_velocity),
                     list(self._inp.current_acceleration))
         direct = self._direct_steps()
-        result = self._otg.update(self._inp, self._out)
-        if result in (Result.Working, Result.Finished):
-            self._out.pass_to_input(self._inp)
+        if len(direct) < n:  # some joint needs the generator (every joint stepping directly needs none)
+            result = self._otg.update(self._inp, self._out)
+            if result not in (Result.Working, Result.Finished):
+                # No valid motion from here (should not happen within limits): brake to a stop in place.
+                self.errors += 1
+                self._rlog.warning("otg", "trajectory generator: %s; braking in place", result)
+                self._brake()
+                direct = None
+            else:
+                self._out.pass_to_input(self._inp)
+        if direct is not None:
             if direct:
                 pos, vel, acc = (list(self._inp.current_position), list(self._inp.current_velocity),
                                  list(self._inp.current_acceleration))
@@ -157,11 +165,6 @@ class JointLimiter:
                 self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = pos, vel, acc
                 self.passed += 1
             self._keep_stoppable(previous)
-        else:
-            # No valid motion from here (should not happen within limits): brake to a stop in place.
-            self.errors += 1
-            self._rlog.warning("otg", "trajectory generator: %s; braking in place", result)
-            self._brake()
         self._step_velocity = [(p1 - p0) / self.period_s for p0, p1 in zip(previous[0], self._inp.current_position)]
         return self.commanded
 
