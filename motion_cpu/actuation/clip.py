@@ -26,6 +26,11 @@ TABLE_STEP_S = 0.005
 LIMIT_SHARE = 0.8
 
 
+def _half_box_steps(smoothing_s: float) -> int:
+    """Each moving average spans 2 * h + 1 table steps; the two together bend a clip 2 * h steps early."""
+    return int(round(smoothing_s / (4.0 * TABLE_STEP_S)))
+
+
 def _box(q: np.ndarray, half: int) -> np.ndarray:
     """Centred moving average over 2 * half + 1 rows, the ends held."""
     padded = np.concatenate([np.repeat(q[:1], half, axis=0), q, np.repeat(q[-1:], half, axis=0)])
@@ -59,8 +64,8 @@ class Clip:
         times = times - times[0]
         object.__setattr__(self, "trajectory_rad", traj)
         object.__setattr__(self, "times_s", times)
-        half = int(round(self.smoothing_s / (4.0 * TABLE_STEP_S)))  # each pass 2*half+1 steps: the kernel's half-width is 2*half
-        lead = 2 * half * TABLE_STEP_S
+        half = _half_box_steps(self.smoothing_s)
+        lead = self.lead_s
         nominal = np.arange(-lead, times[-1] + lead + TABLE_STEP_S / 2, TABLE_STEP_S)
         q = np.stack([np.interp(nominal, times, traj[:, k]) for k in range(4)], axis=-1)
         if half:
@@ -89,7 +94,7 @@ class Clip:
     @property
     def lead_s(self) -> float:
         """How long before a configuration's time the smoothed clip starts to bend towards it (half the kernel)."""
-        return float(2 * int(round(self.smoothing_s / (4.0 * TABLE_STEP_S))) * TABLE_STEP_S)
+        return float(2 * _half_box_steps(self.smoothing_s) * TABLE_STEP_S)
 
     @property
     def table(self) -> np.ndarray:
