@@ -33,9 +33,8 @@ if str(ROOT) not in sys.path:
 
 from common.config.learning import Ssga2Config  # noqa: E402
 from evaluation.fidelity import compare_paths  # noqa: E402
+from evaluation.playback import commanded  # noqa: E402
 from evaluation.synthetic_gestures import plane_to_image  # noqa: E402
-from common.joints import ARM_JOINTS, BY_NAME  # noqa: E402
-from motion_cpu.actuation.limiter import JointLimiter  # noqa: E402
 from motion_cpu.actuation.player import Clip  # noqa: E402
 from motion_cpu.planning import kinematics, ssga2  # noqa: E402
 from motion_cpu.planning.fit import plan_within_limits  # noqa: E402
@@ -56,18 +55,6 @@ def demonstration(path_xy: np.ndarray, warp: float) -> tuple[np.ndarray, np.ndar
     # Time as a smooth, increasing function of the path's phase: speed varies by about +-warp.
     t = (phase + warp / (2 * np.pi) * np.sin(2 * np.pi * phase)) * (n - 1) / RATE_HZ
     return plane_to_image(path_xy), t
-
-
-def limited(arm: str, q: np.ndarray) -> np.ndarray:
-    """Joint positions (k, 4) streamed at PLAYBACK_HZ through the actuator path's limits."""
-    names = ARM_JOINTS[arm]
-    otg = JointLimiter([BY_NAME[n] for n in names], 1.0 / PLAYBACK_HZ)
-    otg.reset(dict(zip(names, q[0])))
-    out = []
-    for row in q:  # one command period per sample
-        cmd = otg.step(dict(zip(names, row)))
-        out.append([cmd[n] for n in names])
-    return np.array(out)
 
 
 def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) -> tuple[np.ndarray, np.ndarray, int, float]:
@@ -95,7 +82,7 @@ def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) ->
     ts = np.arange(0.0, clip.duration_s + 1e-9, 1.0 / PLAYBACK_HZ)
     q = np.array([clip.at(x) for x in ts])
     if stage == "limited":
-        q = limited(arm, q)
+        q = commanded(arm, q, 1.0 / PLAYBACK_HZ)
     return kinematics.forward(arm, q), ts, len(res.trajectory_rad), scale
 
 

@@ -15,6 +15,7 @@ from common.can.io import FixedRateLoop
 from common.config import load_config
 from common.joints import ARM_JOINTS, BY_NAME
 from evaluation.fidelity import procrustes, resample_by_arc_length, view_of_robot
+from evaluation.playback import commanded
 from motion_cpu.actuation.limiter import JointLimiter
 from motion_cpu.actuation.player import Clip, Player
 from motion_cpu.actuation.servo_driver import ServoDriver
@@ -34,12 +35,8 @@ def up_down_clip(strokes: int = 4, stroke_s: float = 0.55, amplitude_rad: float 
 
 def follow(clip: Clip, phase_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The commanded arm joints (k, 4) while the clip plays, one limiter per joint as the driver has."""
-    limiters = [JointLimiter([BY_NAME[n]], PERIOD_S) for n in ARM]
-    for lim, name, value in zip(limiters, ARM, clip.at(0.0)):
-        lim.reset({name: value})
     t = np.arange(-0.2 + phase_s, clip.duration_s + 0.4, PERIOD_S)
-    q = np.array([[lim.step(dict(zip(ARM, clip.at(x))))[n] for lim, n in zip(limiters, ARM)] for x in t])
-    return t, q
+    return t, commanded("right", np.array([clip.at(x) for x in t]), PERIOD_S)
 
 
 def reversals(x: np.ndarray, deadband: float) -> int:

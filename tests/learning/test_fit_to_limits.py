@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 
 from common.config.learning import Ssga2Config
-from common.joints import ARM_JOINTS, BY_NAME
 from evaluation.fidelity import compare_paths
+from evaluation.playback import commanded
 from evaluation.synthetic_gestures import plane_to_image
 from motion_cpu.actuation.clip import Clip
-from motion_cpu.actuation.limiter import JointLimiter
 from motion_cpu.planning import kinematics, ssga2
 from motion_cpu.planning.fit import limit_ratio, plan_within_limits
 from motion_cpu.planning.targets import gesture_targets
@@ -31,13 +30,8 @@ def demonstration(name: str, duration_s: float) -> tuple[np.ndarray, np.ndarray]
 
 def played(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
     """The hand path (k, 3) the servos are commanded through, and its times."""
-    names = ARM_JOINTS[clip.arm]
-    limiters = [JointLimiter([BY_NAME[n]], PERIOD_S) for n in names]
-    for lim, n, v in zip(limiters, names, clip.at(0.0)):
-        lim.reset({n: v})
     t = np.arange(0.0, clip.duration_s + 1e-9, PERIOD_S)
-    q = np.array([[lim.step(dict(zip(names, clip.at(x))))[n] for lim, n in zip(limiters, names)] for x in t])
-    return kinematics.forward(clip.arm, q), t
+    return kinematics.forward(clip.arm, commanded(clip.arm, np.array([clip.at(x) for x in t]), PERIOD_S)), t
 
 
 def plan_gesture(uv, t, arm, shrink: bool):
