@@ -38,6 +38,13 @@ HEAD_OFFSET_RATE = 0.2
 UNSURE_POINTS = 2
 #: The light is followed only when the memory has seen at least this share of the view.
 MIN_SEEN_FOR_LIGHT = 0.5
+#: Where the person tracked last frame may be now: their box widened by this share of the image width.
+#: Directions seen for the first time there are not taken into the memory yet (they would hold the
+#: person: a ghost once they step away); the view's turn, the light and a restart are judged beside it.
+PERSON_MARGIN = 0.05
+#: A restart is judged on the view away from the tracked person (box and margin) when that is at least
+#: this share of the view; otherwise it takes RELEARN_ALL of the whole view changed.
+RELEARN_AWAY_MIN, RELEARN_ALL = 0.2, 0.9
 
 
 @dataclass
@@ -196,11 +203,16 @@ class HumanSearch:
         """1 where the view at the current maps' pose looks at something the memory has seen."""
         return cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST)
 
-    def _seed(self, frame_p: np.ndarray) -> None:
-        """Directions seen for the first time take this frame's value."""
-        inside = self._panorama_maps()[2]
+    def _seed(self, frame_p: np.ndarray, around: list[float] | None = None) -> None:
+        """Directions seen for the first time take this frame's value, except near the box ``around``
+        (the person tracked: [x, y, w, h] image pixels), which is seeded once the person has left it."""
+        mx, my, inside = self._panorama_maps()
         known = self._region(self.known)
         unseen = (known == 0) & (inside > 0)
+        if around is not None and unseen.any():
+            box = self._box_mask(around, self.foreground.shape)
+            near = cv2.remap(box, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            unseen &= near == 0
         if unseen.any():
             self._region(self.canvas)[unseen] = frame_p[unseen]
             known[unseen] = 1
@@ -236,9 +248,13 @@ class HumanSearch:
         predicted = self._look_or_recentre(guess)
         if predicted is None:
             return False
-        # Corners only where the memory sees the room (not where the person was last frame).
-        keep = np.ones_like(grey) if person is None else \
-            (cv2.dilate(person, self._exclude_kernel) == 0).view(np.uint8)
+        # Corners only where the memory sees the room: not in the box of the person tracked last frame
+        # (their mask may miss what of them the memory holds, and those corners move with them).
+        keep = np.ones_like(grey)
+        if person is not None:
+            keep = (cv2.dilate(person, self._exclude_kernel) == 0).view(np.uint8)
+            if self._tracked is not None:
+                keep[self._box_mask(self._tracked.bbox, keep.shape) > 0] = 0
         new = self._turner.turn(self._memory_grey(), grey, keep, predicted)
         if new is None and predicted != self.pose:
             # The head stopped or turned back: from the last pose, every corner.
@@ -317,14 +333,15 @@ class HumanSearch:
             return self._relearn(rgb, head)
         frame_p = None if self.unsure else self._frame_on_panorama(rgb)
         if frame_p is not None:
-            self._seed(frame_p)
+            self._seed(frame_p, None if self._tracked is None else self._tracked.bbox)
         background = self._render()
         seen = self._seen_in_view()
-        self._follow_light(rgb, background, seen)
-        fg = self._difference(rgb, background)
-        if frame_p is None:  # not seeded: only what the memory has seen can differ from it
-            fg &= seen
-        if cv2.countNonZero(fg) > self.cfg.relearn_fraction * fg.size:
+        # The light is judged away from the person tracked: close up, they are most of the view.
+        self._follow_light(rgb, background, seen if self._tracked is None else
+                           seen & (1 - self._box_mask(self._tracked.bbox, seen.shape)))
+        # Only what the memory has seen can differ from it (not seeded: an unsure frame, or near the person).
+        fg = self._difference(rgb, background) & seen
+        if self._changed_all_over(fg):
             # The whole view changed at once (a jump the turn did not explain, the light switched): start over.
             return self._relearn(rgb, head)
         if frame_p is None:
@@ -344,6 +361,34 @@ class HumanSearch:
         self.foreground = fg
         self._tracked = self._largest(fg)
         return self._tracked
+
+    @staticmethod
+    def _box_mask(bbox: list[float], shape: tuple[int, int]) -> np.ndarray:
+        """1 inside a person's box [x, y, w, h] widened by ``PERSON_MARGIN`` of the image width (image pixels)."""
+        h, w = shape
+        x, y, bw, bh = bbox
+        m = PERSON_MARGIN * w
+        box = np.zeros((h, w), np.uint8)
+        box[max(0, int(y - m)):min(h, int(np.ceil(y + bh + m))), max(0, int(x - m)):min(w, int(np.ceil(x + bw + m)))] = 1
+        return box
+
+    def _changed_all_over(self, fg: np.ndarray) -> bool:
+        """More than ``relearn_fraction`` of the view changed, and as much of it away from the person tracked.
+
+        A person close to the camera fills most of the view; their change is not the room's, and a
+        restart would take them into the memory (a ghost the size of the view once they move). With
+        too little of the view beside the person to judge by, only a change of nearly all of it counts.
+        """
+        changed = cv2.countNonZero(fg)
+        if changed <= self.cfg.relearn_fraction * fg.size:
+            return False
+        if self._tracked is None or not self.cfg.follow_view:
+            return True  # a memory that does not follow the view has only the restart to follow a moved camera
+        away = 1 - self._box_mask(self._tracked.bbox, fg.shape)
+        area = cv2.countNonZero(away)
+        if area < RELEARN_AWAY_MIN * fg.size:
+            return changed > RELEARN_ALL * fg.size
+        return cv2.countNonZero(fg & away) > self.cfg.relearn_fraction * area
 
     def _difference(self, rgb: np.ndarray, background: np.ndarray) -> np.ndarray:
         """Pixels further than the threshold from every memory value around them (3x3: resampling, sub-pixel turns)."""
@@ -378,8 +423,9 @@ class HumanSearch:
     def _follow_light(self, rgb: np.ndarray, background: np.ndarray, seen: np.ndarray) -> None:
         """Global gain compensation: scale the memory by the median brightness ratio (a light switched).
 
-        Only over what the memory has seen: the unseen renders black, and its ratios once turned the
-        whole memory white when a turn brought more unseen than seen into view.
+        Only over what the memory has seen (``seen``, less the person's box): the unseen renders
+        black, and its ratios once turned the whole memory white when a turn brought more unseen
+        than seen into view; a person filling the view darkened it all.
         """
         sel = seen[::4, ::4].ravel() > 0
         if np.count_nonzero(sel) < MIN_SEEN_FOR_LIGHT * sel.size:

@@ -39,7 +39,7 @@ class SensingConfig:
     difference_threshold: int = 30
     #: Smallest region taken for a person, as a fraction of the image area.
     min_person_fraction: float = 0.01
-    #: More than this fraction changed at once: the camera moved; relearn the background.
+    #: More than this fraction changed at once (with follow_view: as much beside the person tracked): relearn the background.
     relearn_fraction: float = 0.6
     #: Follow head pan/tilt (the head pose, refined from the image) over a wider memory; false: relearn when the whole view changes.
     follow_view: bool = True

@@ -56,16 +56,24 @@ def test_glove_tracked_while_the_head_pans(panned):
 
 
 def test_pan_is_followed_not_relearnt(sequence):
-    """No relearn during the sweep; a memory that does not follow the view relearns again and again."""
+    """No relearn during the sweep, and the person's box stays right; a memory that does not follow the view
+    sees the room's edges move under the person: far more foreground and a worse box."""
     frames = sequence("pan", 900, head=sweep)
-    search = HumanSearch(SensingConfig())
-    for _, img, _ in frames:
-        search.update(img)
+
+    def run(cfg: SensingConfig) -> tuple[HumanSearch, float, float]:
+        search, ious, changed = HumanSearch(cfg), [], []
+        for i, (_, img, truth) in enumerate(frames):
+            person = search.update(img)
+            if PAN_FROM_S * 30 <= i < PAN_TO_S * 30 and truth["person_bbox"] is not None:
+                ious.append(0.0 if person is None else iou(person.bbox, truth["person_bbox"]))
+                changed.append(float(search.foreground.mean()))
+        return search, float(np.median(ious)), float(np.mean(changed))
+
+    search, following_iou, following_fg = run(SensingConfig())
     assert search.relearns == 0
-    fixed = HumanSearch(SensingConfig(follow_view=False))
-    for _, img, _ in frames:
-        fixed.update(img)
-    assert fixed.relearns >= 2, fixed.relearns
+    assert following_iou >= 0.9, following_iou
+    _, fixed_iou, fixed_fg = run(SensingConfig(follow_view=False))
+    assert fixed_iou < following_iou - 0.1 and fixed_fg > 1.3 * following_fg, (fixed_iou, fixed_fg, following_fg)
 
 
 def test_person_standing_a_minute_is_not_absorbed(sequence):
