@@ -10,6 +10,7 @@ trajectory generator's jerk-limited start. Run: ``python bench/bench_answer.py [
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import tempfile
@@ -62,6 +63,10 @@ def main() -> int:
         seed_knowledge(tmp, cfg, ("circle_cw",), DURATION_S)
         stack = Stack(Path(tmp), motion_args=["--mode", "interaction"],
                       extra=["--set", 'behaviour.answer_policy="same_phase"'])
+        breakdown: list[dict] = []
+        events = stack.session.declare_subscriber(stack.keys.motion_events, lambda sample: (
+            lambda e: breakdown.append(e["detail"]["latency_ms"]) if e.get("type") == "answering" else None)(
+            json.loads(sample.payload.to_bytes())))
         try:
             for k in range(rounds):
                 wait_for(lambda: arms_at_rest(stack), 30, "the arms at rest", step_s=0.1)
@@ -77,11 +82,17 @@ def main() -> int:
                 latencies.append((t_first - t_close) * 1000)
                 print(f"round {k + 1}: {latencies[-1]:.1f} ms", flush=True)
         finally:
+            events.undeclare()
             stack.close()
     result = {"rounds": rounds, "p50_ms": statistics.median(latencies), "p99_ms": percentile(latencies, 0.99),
-              "max_ms": max(latencies), "min_ms": min(latencies)}
+              "max_ms": max(latencies), "min_ms": min(latencies),
+              # Inside motion (its "answering" events): the gesture queued, recognised, its clips prepared.
+              "motion_ms_p50": {part: statistics.median(b[part] for b in breakdown if b.get(part) is not None)
+                                for part in ("queued", "recognise", "prepare")} if breakdown else None}
     print(f"\nanswer latency over {rounds} gestures: p50 {result['p50_ms']:.1f} ms, p99 {result['p99_ms']:.1f} ms, "
           f"min {result['min_ms']:.1f} ms, max {result['max_ms']:.1f} ms")
+    if result["motion_ms_p50"]:
+        print("inside motion, p50: " + ", ".join(f"{k} {v:.2f} ms" for k, v in result["motion_ms_p50"].items()))
     write_json(RESULTS_DIR / "answer.json", result)
     return 0
 

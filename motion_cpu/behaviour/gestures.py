@@ -38,6 +38,9 @@ class GestureWorker:
         self.skipped = 0
         self.wrong_size = 0
         self.busy = False
+        #: From a gesture's end in ``feed`` to its job starting, last gesture (ms).
+        self.last_wait_ms: float | None = None
+        self._queued_at: float | None = None
         self._thread = threading.Thread(target=self._run, name="gestures", daemon=True)
         self._thread.start()
 
@@ -66,6 +69,7 @@ class GestureWorker:
             self.skipped += 1
             self._emit("gesture_skipped", reason="a newer gesture ended while the robot was busy",
                        frames=[stale.first_frame, stale.last_frame])
+        self._queued_at = time.perf_counter()
         try:
             self._queue.put_nowait((generation, what, gesture, job))
         except queue.Full:  # another thread queued one in between: this one is the newer
@@ -94,6 +98,8 @@ class GestureWorker:
                 generation, what, gesture, job = self._queue.get(timeout=0.2)
             except queue.Empty:
                 continue
+            if self._queued_at is not None:
+                self.last_wait_ms = (time.perf_counter() - self._queued_at) * 1e3
             alive = self._alive(generation)
             if not alive():
                 continue

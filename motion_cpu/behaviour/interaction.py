@@ -6,6 +6,7 @@ suggestions: a novel gesture -> an imitation trial on that very gesture; the per
 """
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from common.config.behaviour import BehaviourConfig
@@ -38,7 +39,9 @@ class InteractionBehaviour(FacingBehaviour):
     def _answer(self, gesture: Gesture, alive) -> None:
         """The worker's job: recognise, then answer with both arms or offer the gesture to imitation."""
         learner = self.worker.learner
+        t0 = time.perf_counter()
         match, motion = learner.answer(gesture)
+        t1 = time.perf_counter()
         qe = round(match.quantisation_error, 4)
         if motion is None:
             self.unknown += 1
@@ -53,11 +56,17 @@ class InteractionBehaviour(FacingBehaviour):
         if not alive():
             return
         end_s = self.worker.player.play(self.owner, clips, self.ctx.clock())
+        t2 = time.perf_counter()
         self.last_answer = {"node": match.node, "answer": answer,
                             "arms": [c.arm for c, _ in clips], "delays_s": [round(d * self.worker.player.last_slowdown, 3) for _, d in clips],
                             "duration_s": round(clip.duration_s * self.worker.player.last_slowdown, 3),
                             "slowdown": round(self.worker.player.last_slowdown, 3),
-                            "approach_s": round(self.worker.player.last_approach_s, 3)}
+                            "approach_s": round(self.worker.player.last_approach_s, 3),
+                            # Where the time to the first command went: queue to worker, recognition, clips.
+                            "latency_ms": {"queued": None if self.worker.last_wait_ms is None
+                                           else round(self.worker.last_wait_ms, 2),
+                                           "recognise": round((t1 - t0) * 1e3, 2),
+                                           "prepare": round((t2 - t1) * 1e3, 2)}}
         self.ctx.emit("answering", **self.last_answer)
         if self.worker.wait_played(end_s, alive):
             self.answered += 1
