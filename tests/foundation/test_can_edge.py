@@ -184,7 +184,11 @@ def test_the_servo_bank_survives_a_flood_counts_every_frame_and_obeys_only_its_c
     assert grown < MEMORY_SLACK_B, f"memory grew {grown} B over the flood: {grown_where()}"
 
 
-def test_the_driver_survives_a_flood_counts_foreign_frames_and_holds_safe(open_bus):
+def test_the_driver_survives_a_flood_counts_foreign_frames_and_holds_safe(open_bus, monkeypatch):
+    # pytest keeps every log record of a test, arguments and all, for its report: on a loaded machine the
+    # driver's rate-limited warnings over a longer flood held 75 KB there. That is the harness's memory,
+    # not the driver's, so the motion loggers do not reach pytest's handler here (stderr still shows them).
+    monkeypatch.setattr(logging.getLogger("motion_cpu"), "propagate", False)
     driver_bus, servo_bus, attacker = open_bus(), open_bus(), open_bus()
     frames = flood(random.Random(9), N, (0.3, 0.3))
     expected = {kind: sum(1 for _, k in frames if k == kind) for kind in ("malformed", "controller", "feedback")}

@@ -87,7 +87,11 @@ def test_zenoh_cli_puts_each_mode_and_the_state_follows(stack, mode):
         text = got.stdout.strip()
         if not text:
             return None
-        state = json.loads(text[text.index("{"):])
+        try:  # the first JSON object in what zenoh-cli printed; anything after it is not the state
+            state, _ = json.JSONDecoder().raw_decode(text[text.index("{"):])
+        except (ValueError, json.JSONDecodeError) as err:
+            print(f"zenoh-cli get printed no state ({err}): {text[:200]!r}")
+            return None  # asked again until the deadline
         return state if state["mode"] == mode else None
     state = wait_for(state_mode, 30, f"the state to say mode={mode}", step_s=0.2)
     assert state["behaviour"] == ("search" if mode == "auto" else mode)
