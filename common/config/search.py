@@ -39,6 +39,9 @@ class SearchConfig:
     #: A detection whose box has not changed by 0.5 px for this long is taken for an artefact of
     #: sensing's background memory (a person moves, if only their arms), not a person (s).
     stale_s: float = 3.0
+    #: The direction of such an artefact is remembered this long (s; 0 = not at all): a box of about its
+    #: size seen there again, after the head looked away and back, is passed over too. A base turn forgets.
+    stale_memory_s: float = 20.0
     #: Where the person's centroid is held, as fractions of the image width and height from the top left.
     target_u_frac: float = 0.5
     target_v_frac: float = 0.5
@@ -90,6 +93,7 @@ class SearchConfig:
         f.number(s, "confirm_frames", self.confirm_frames, lo=1, hi=100, integer=True)
         f.number(s, "jump_px", self.jump_px, lo=0.0, lo_open=True, hi=10000.0)
         f.number(s, "stale_s", self.stale_s, lo=0.1, hi=3600.0)
+        f.number(s, "stale_memory_s", self.stale_memory_s, lo=0.0, hi=3600.0)
         f.number(s, "target_u_frac", self.target_u_frac, lo=0.0, hi=1.0)
         f.number(s, "target_v_frac", self.target_v_frac, lo=0.0, hi=1.0)
         f.number(s, "sweep_pan_step_rad", self.sweep_pan_step_rad, lo=0.05, hi=3.0)

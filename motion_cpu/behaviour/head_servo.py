@@ -7,7 +7,9 @@ instead of adding another correction, so the latency does not make the head osci
 Frames taken while the head moved (or just after) are not used: the image is of an unknown
 pose and sensing's differential extraction is blind then. A sighting counts after
 ``confirm_frames`` consistent frames, so one-frame phantoms do not move the head, and a box
-unchanged for ``stale_s`` (a left-over of sensing's memory) is no person. Signs (URDF):
+unchanged for ``stale_s`` (a left-over of sensing's memory) is no person; nor, for
+``stale_memory_s``, is a frozen box of about its size in its direction when the head comes back
+to it (the sweep found the same left-over again and again). Signs (URDF):
 pan + turns the camera to the robot's left, tilt + looks down; image u grows right, v down.
 """
 from __future__ import annotations
@@ -26,6 +28,10 @@ PAN, TILT = BY_NAME["head_pan"], BY_NAME["head_tilt"]
 HISTORY_S = 3.0
 #: ``centred`` needs a usable sighting at most this old (s): a person who left the view is not centred.
 SEEN_RECENTLY_S = 0.5
+#: A box is the remembered artefact's when its direction is this close (rad, pan and tilt) ...
+STALE_NEAR_RAD = 0.08
+#: ... and its width and height are within this share of the artefact's.
+STALE_SIZE_SHARE = 0.2
 
 Measured = Callable[[], Mapping[str, float | None]]
 
@@ -49,6 +55,8 @@ class HeadServo:
         self._previous_px: tuple[float, float] | None = None
         self._streak = 0
         self._box: tuple[list[float], float] | None = None  # (box, since when it has not changed)
+        #: Artefacts seen: (pan, tilt) of their direction, their box's (w, h), remembered until (s).
+        self._artefacts: list[tuple[float, float, float, float, float]] = []
         self.used = 0
         self.stale = 0
         self.unconfirmed = 0
@@ -138,6 +146,11 @@ class HeadServo:
                 return
             if self._is_stale(obs, now_s):
                 self.stale += 1
+                self._remember_artefact(obs, taken_s, now_s)
+                self._previous_px, self._streak = None, 0
+                return
+            if self._is_known_artefact(obs, taken_s, now_s):
+                self.stale += 1
                 self._previous_px, self._streak = None, 0
                 return
             if not self._still_at(taken_s):
@@ -192,6 +205,36 @@ class HeadServo:
             return False
         return now_s - self._box[1] >= self.cfg.stale_s
 
+    def _direction(self, obs: HumanObservation, taken_s: float) -> tuple[float, float] | None:
+        pose = self._pose_at(taken_s)
+        return None if pose is None else self.pixel_to_pose(float(obs.centroid[0]), float(obs.centroid[1]), *pose)
+
+    def _remember_artefact(self, obs: HumanObservation, taken_s: float, now_s: float) -> None:
+        """Keep the direction and size of a box gone stale (once per artefact) for ``stale_memory_s``."""
+        if self.cfg.stale_memory_s <= 0 or obs.bbox is None or self._is_known_artefact(obs, taken_s, now_s):
+            return
+        direction = self._direction(obs, taken_s)
+        if direction is not None:
+            self._artefacts.append((*direction, float(obs.bbox[2]), float(obs.bbox[3]), now_s + self.cfg.stale_memory_s))
+
+    def _is_known_artefact(self, obs: HumanObservation, taken_s: float, now_s: float) -> bool:
+        """A box as it was the frame before (frozen), of about a remembered artefact's size, in its direction."""
+        self._artefacts = [a for a in self._artefacts if a[4] > now_s]
+        if not self._artefacts or obs.bbox is None or self._box is None or self._box[1] >= now_s:
+            return False  # nothing remembered, or the box just changed: what moves is not a left-over
+        direction = self._direction(obs, taken_s)
+        if direction is None:
+            return False
+        w, h = float(obs.bbox[2]), float(obs.bbox[3])
+        return any(abs(direction[0] - pan) <= STALE_NEAR_RAD and abs(direction[1] - tilt) <= STALE_NEAR_RAD
+                   and abs(w - aw) <= STALE_SIZE_SHARE * aw and abs(h - ah) <= STALE_SIZE_SHARE * ah
+                   for pan, tilt, aw, ah, _ in self._artefacts)
+
+    def forget_artefacts(self) -> None:
+        """The base turned: remembered directions no longer point where they did."""
+        with self._lock:
+            self._artefacts.clear()
+
     def request(self, now_s: float) -> dict[str, float]:
         """The head channel's wanted pose (for the arbiter); records the measured pose on the way."""
         pose = self.note_pose(now_s)
@@ -232,4 +275,5 @@ class HeadServo:
         return {"error_px": None if err is None else [round(err[0], 2), round(err[1], 2)],
                 "target_rad": None if self.target is None else [round(x, 4) for x in self.target],
                 "used": self.used, "skipped_moving": self.skipped_moving, "unconfirmed": self.unconfirmed, "stale": self.stale,
+                "artefacts": len(self._artefacts),
                 "retargets": self.retargets}

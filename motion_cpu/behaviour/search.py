@@ -219,6 +219,7 @@ class SearchBehaviour:
     def _start_turn(self, now_s: float, angle_rad: float, reach: bool) -> None:
         """Turn the base on the spot by ``angle_rad`` (+ counter-clockwise); ``reach``: toward a tracked person."""
         self.phase = TURNING
+        self.servo.forget_artefacts()
         self._turn_rad, self._reach_turn = angle_rad, reach
         self.turns += 1
         self.reach_turns += int(reach)

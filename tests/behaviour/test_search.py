@@ -155,6 +155,34 @@ def test_a_box_that_never_changes_is_not_taken_for_a_person():
     assert search.phase == "sweeping"
 
 
+@pytest.mark.parametrize("memory_s", [20.0, 0.0], ids=["remembered", "not remembered"])
+def test_a_left_over_found_again_and_again_is_passed_over_once_it_went_stale(memory_s):
+    """The same frozen box where the sweep comes back to it: found once, then passed over while it is
+    remembered; without the memory the sweep is caught by it again and again."""
+    world = HeadWorld(person=lambda t: bearing_point(0.1, 0.0), frozen_box=True)
+    search = make(world, base_turn_rad=0.0, stale_memory_s=memory_s)
+    cycle_s = search.cfg.stale_s + search.cfg.lost_timeout_s
+    run(world, search, 3 * cycle_s + 8.0)
+    found = world.event_names().count("person_found")
+    if memory_s > 0:
+        assert found == 1 and search.servo.summary()["artefacts"] == 1, world.event_names()
+        assert search.sweeps >= 1 and search.phase == "sweeping"
+    else:
+        assert found >= 3, world.event_names()
+
+
+def test_a_person_where_a_left_over_was_is_found():
+    """A moving person (the box changes) in the direction of a remembered artefact is a person."""
+    world = HeadWorld(person=lambda t: bearing_point(0.1, 0.0), frozen_box=True)
+    search = make(world, base_turn_rad=0.0)
+    run(world, search, search.cfg.stale_s + search.cfg.lost_timeout_s + 1.0)
+    assert "person_lost" in world.event_names() and search.servo.summary()["artefacts"] == 1
+    world.frozen_box = False  # someone who moves stands there now
+    world.events.clear()
+    assert run(world, search, 15.0, until=lambda s: s is not None) is not None  # centred: interaction suggested
+    assert "person_found" in world.event_names()
+
+
 def _found_then_gone(**changes):
     present = {"on": True}
     world = HeadWorld(person=lambda t: bearing_point(0.2, 0.0) if present["on"] else None)
