@@ -82,18 +82,27 @@ def test_same_phase_different_phase_and_combination_from_sim_truth(tmp_path):
     rec = Recorder(stack)
     windows: dict[str, tuple[dict, np.ndarray, np.ndarray, np.ndarray]] = {}
     try:
-        for k in range(4):  # in turn: other_arm, same_phase, different_phase, combination
-            before, started = rec.count("answered"), rec.count("answering")
+        # In turn: other_arm, same_phase, different_phase, combination. An answer cut short (the behaviour
+        # restarted: a safe hold on a loaded machine) moves the turn on, so gestures are shown until each
+        # of the four has been played whole once (at most eight).
+        for k in range(8):
+            if len(windows) == 4:
+                break
+            before = rec.count("answered")
             for attempt in range(3):  # a gesture the loaded machine dropped is shown again, like a person would
+                started = rec.count("answering")
                 publish(stack.session, stack.keys.sensing_hand, samples(shape("circle_cw", 10 + k + 10 * attempt),
                                                                         DURATION_S))
                 try:
                     wait_for(lambda: rec.count("answering") > started, 15, f"answer {k + 1} to start", step_s=0.1)
+                    # An answer cut short (the behaviour restarted: a safe hold on a loaded machine) is asked again.
+                    wait_for(lambda: rec.count("answered") > before, 60, f"answer {k + 1}", step_s=0.1)
                     break
                 except AssertionError:
                     with rec.lock:
-                        print("no answer yet; events:", [e["type"] for _, e in rec.events[-12:]])
-            wait_for(lambda: rec.count("answered") > before, 60, f"answer {k + 1}", step_s=0.1)
+                        print(f"answer {k + 1} not played yet; events:", [e["type"] for _, e in rec.events[-16:]])
+            assert rec.count("answered") > before, f"answer {k + 1} never played"
+            assert rec.last("answered")[1]["answer"] == rec.last("answering")[1]["answer"]
             t_start, answering = rec.last("answering")
             t_end, _ = rec.last("answered")
             with rec.lock:
