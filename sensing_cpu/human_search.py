@@ -203,21 +203,21 @@ class HumanSearch:
         """1 where the view at the current maps' pose looks at something the memory has seen."""
         return cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST)
 
-    def _seed(self, frame_p: np.ndarray, around: list[float] | None = None) -> None:
-        """Directions seen for the first time take this frame's value, except near the box ``around``
-        (the person tracked: [x, y, w, h] image pixels), which is seeded once the person has left it."""
+    def _seed(self, frame_p: np.ndarray, near: np.ndarray | None = None) -> None:
+        """Directions seen for the first time take this frame's value, except ``near`` the person tracked
+        (``_box_mask``, image pixels), which is seeded once the person has left it."""
         mx, my, inside = self._panorama_maps()
         known = self._region(self.known)
         unseen = (known == 0) & (inside > 0)
-        if around is not None and unseen.any():
-            box = self._box_mask(around, self.foreground.shape)
-            near = cv2.remap(box, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            unseen &= near == 0
+        if near is not None and unseen.any():
+            near_p = cv2.remap(near, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            unseen &= near_p == 0
         if unseen.any():
             self._region(self.canvas)[unseen] = frame_p[unseen]
             known[unseen] = 1
 
-    def _follow_view(self, grey: np.ndarray, person: np.ndarray | None, head: Pose | None) -> bool:
+    def _follow_view(self, grey: np.ndarray, person: np.ndarray | None, head: Pose | None,
+                     near: np.ndarray | None) -> bool:
         """Turn the view to where the head now looks; False when it would leave the panorama.
 
         The prediction is the head's measured pose when there is one (plus the offset between the two,
@@ -253,8 +253,8 @@ class HumanSearch:
         keep = np.ones_like(grey)
         if person is not None:
             keep = (cv2.dilate(person, self._exclude_kernel) == 0).view(np.uint8)
-            if self._tracked is not None:
-                keep[self._box_mask(self._tracked.bbox, keep.shape) > 0] = 0
+            if near is not None:
+                keep[near > 0] = 0
         new = self._turner.turn(self._memory_grey(), grey, keep, predicted)
         if new is None and predicted != self.pose:
             # The head stopped or turned back: from the last pose, every corner.
@@ -329,19 +329,20 @@ class HumanSearch:
             self._start(rgb, head)
             return None
         grey = ViewTurn.grey(rgb)
-        if not self._follow_view(grey, person, head):
+        # Where the person tracked last frame may be now (None: nobody tracked), made once for this frame.
+        near = None if self._tracked is None else self._box_mask(self._tracked.bbox, grey.shape)
+        if not self._follow_view(grey, person, head, near):
             return self._relearn(rgb, head)
         frame_p = None if self.unsure else self._frame_on_panorama(rgb)
         if frame_p is not None:
-            self._seed(frame_p, None if self._tracked is None else self._tracked.bbox)
+            self._seed(frame_p, near)
         background = self._render()
         seen = self._seen_in_view()
         # The light is judged away from the person tracked: close up, they are most of the view.
-        self._follow_light(rgb, background, seen if self._tracked is None else
-                           seen & (1 - self._box_mask(self._tracked.bbox, seen.shape)))
+        self._follow_light(rgb, background, seen if near is None else seen & (1 - near))
         # Only what the memory has seen can differ from it (not seeded: an unsure frame, or near the person).
         fg = self._difference(rgb, background) & seen
-        if self._changed_all_over(fg):
+        if self._changed_all_over(fg, near):
             # The whole view changed at once (a jump the turn did not explain, the light switched): start over.
             return self._relearn(rgb, head)
         if frame_p is None:
@@ -372,7 +373,7 @@ class HumanSearch:
         box[max(0, int(y - m)):min(h, int(np.ceil(y + bh + m))), max(0, int(x - m)):min(w, int(np.ceil(x + bw + m)))] = 1
         return box
 
-    def _changed_all_over(self, fg: np.ndarray) -> bool:
+    def _changed_all_over(self, fg: np.ndarray, near: np.ndarray | None) -> bool:
         """More than ``relearn_fraction`` of the view changed, and as much of it away from the person tracked.
 
         A person close to the camera fills most of the view; their change is not the room's, and a
@@ -382,9 +383,9 @@ class HumanSearch:
         changed = cv2.countNonZero(fg)
         if changed <= self.cfg.relearn_fraction * fg.size:
             return False
-        if self._tracked is None or not self.cfg.follow_view:
+        if near is None or not self.cfg.follow_view:
             return True  # a memory that does not follow the view has only the restart to follow a moved camera
-        away = 1 - self._box_mask(self._tracked.bbox, fg.shape)
+        away = 1 - near
         area = cv2.countNonZero(away)
         if area < RELEARN_AWAY_MIN * fg.size:
             return changed > RELEARN_ALL * fg.size
