@@ -211,10 +211,11 @@ class HeadServo:
 
     def _remember_artefact(self, obs: HumanObservation, taken_s: float, now_s: float) -> None:
         """Keep the direction and size of a box gone stale (once per artefact) for ``stale_memory_s``."""
-        if self.cfg.stale_memory_s <= 0 or obs.bbox is None or self._is_known_artefact(obs, taken_s, now_s):
+        self._artefacts = [a for a in self._artefacts if a[4] > now_s]
+        if self.cfg.stale_memory_s <= 0 or obs.bbox is None:
             return
         direction = self._direction(obs, taken_s)
-        if direction is not None:
+        if direction is not None and not self._matches_artefact(direction, obs.bbox):
             self._artefacts.append((*direction, float(obs.bbox[2]), float(obs.bbox[3]), now_s + self.cfg.stale_memory_s))
 
     def _is_known_artefact(self, obs: HumanObservation, taken_s: float, now_s: float) -> bool:
@@ -223,9 +224,11 @@ class HeadServo:
         if not self._artefacts or obs.bbox is None or self._box is None or self._box[1] >= now_s:
             return False  # nothing remembered, or the box just changed: what moves is not a left-over
         direction = self._direction(obs, taken_s)
-        if direction is None:
-            return False
-        w, h = float(obs.bbox[2]), float(obs.bbox[3])
+        return direction is not None and self._matches_artefact(direction, obs.bbox)
+
+    def _matches_artefact(self, direction: tuple[float, float], bbox: list[float]) -> bool:
+        """A remembered artefact within ``STALE_NEAR_RAD`` of ``direction`` and of about this box's size."""
+        w, h = float(bbox[2]), float(bbox[3])
         return any(abs(direction[0] - pan) <= STALE_NEAR_RAD and abs(direction[1] - tilt) <= STALE_NEAR_RAD
                    and abs(w - aw) <= STALE_SIZE_SHARE * aw and abs(h - ah) <= STALE_SIZE_SHARE * ah
                    for pan, tilt, aw, ah, _ in self._artefacts)
