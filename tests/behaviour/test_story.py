@@ -9,10 +9,13 @@ import threading
 import numpy as np
 import pytest
 
+from common.config.search import SearchConfig
 from foundation.stack import Stack
 from helpers import wait_for
 
 pytestmark = pytest.mark.slow
+#: The person is centred this long before search hands over (s).
+CENTRED_HOLD_S = SearchConfig().centred_hold_s
 #: A seeded entry whose spot lies outside the head camera's view at pan 0 (bearing beyond 30 deg).
 SCENE = ["--set", "sim.person_seeded_path=true", "--set", "sim.person_bearing_range_deg=[38.0, 48.0]",
          "--set", "sim.person_enter_s=5.0", "--set", 'sim.gestures=["circle_cw", "up_down"]',
@@ -32,7 +35,7 @@ class Story:
 
     def _event(self, sample) -> None:
         with self.lock:
-            self.events.append(json.loads(sample.payload.to_bytes()) | {"_truth_index": len(self.truth)})
+            self.events.append(json.loads(sample.payload.to_bytes()))
 
     def _truth(self, sample) -> None:
         with self.lock:
@@ -91,10 +94,11 @@ def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp
     entry_s = present[0]["sim_time_s"]
     early = [t for t in present if t["sim_time_s"] < entry_s + 1.0]
     assert early and all(t["person"].get("centroid_px") is None for t in early), "the person entered in view"
-    # Search found and centred them before interaction began (sim truth at that moment).
-    at = [t for t in truth[changed["_truth_index"] - 15:changed["_truth_index"] + 1]
-          if t.get("person") and t["person"].get("centroid_px")]
-    assert at, "no view of the person when search handed over"
+    # Search found and centred them before interaction began: sim truth over the hold before the event,
+    # picked by the wall-clock stamps both processes put on (the two keys may arrive out of step).
+    window = [t for t in truth if changed["stamp"] - CENTRED_HOLD_S <= t["stamp"] <= changed["stamp"]]
+    at = [t for t in window if t.get("person") and t["person"].get("centroid_px")]
+    assert at, f"no view of the person when search handed over ({len(window)} truth frames in the hold)"
     u, v = np.median([t["person"]["centroid_px"] for t in at], axis=0)
     assert abs(u - 80) <= 16, (u, v)
     assert "centred" in changed["detail"]["reason"]
@@ -102,9 +106,8 @@ def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp
     kinds = [(e["type"], e["detail"].get("behaviour")) for e in events if e["type"] in ("behaviour_changed", "trial")]
     assert ("behaviour_changed", "imitation") in kinds
     assert all(e["detail"]["mode"] == "auto" for e in events if e["type"] == "behaviour_changed")
-    # The answer moved both hands (sim truth while it played).
-    start = answer["_truth_index"]
-    hands = truth[start:start + 150]
+    # The answer moved both hands (sim truth over the 5 s after it began).
+    hands = [t for t in truth if answer["stamp"] <= t["stamp"] <= answer["stamp"] + 5.0]
     right = np.array([t["end_effectors"]["right"] for t in hands])
     left = np.array([t["end_effectors"]["left"] for t in hands])
     assert np.ptp(right[:, 2]) > 0.03 and np.ptp(left[:, 2]) > 0.03
