@@ -5,6 +5,9 @@ end of the arm, and the arm joins the body); one that enters from elsewhere, or 
 person, is another object for as long as its track lives, even when it later crosses the person.
 A blob that reappears near where a track was lost inherits that track's label (trajectory
 continuity), so an object that hides behind the arm for a moment does not come back as a glove.
+Something passing in front of the glove can cut its blob in two: a new blob inside where the
+glove was, that with the glove's remaining piece makes up no more than the glove's area, is
+that cut-off piece and is the glove too (a second object of a glove's size does not fit).
 """
 from __future__ import annotations
 
@@ -16,6 +19,8 @@ import numpy as np
 
 #: The person's region must be at least this many times the blob's area besides the blob (the arm and body).
 BODY_TO_BLOB = 3.0
+#: A new blob and the glove's piece together at most this share of the glove's area last frame: a piece of it.
+PIECES_OF_ONE = 1.25
 
 
 @dataclass
@@ -32,6 +37,7 @@ class BlueTrack:
     age: int = 0
     missed: int = 0
     component: int = 0   # label in this frame's component image (0: not seen this frame)
+    peak_area: float = 0.0  # the largest area it showed: its size when nothing hid part of it
 
     def predict(self) -> tuple[float, float]:
         k = self.missed + 1
@@ -75,6 +81,7 @@ class BlueTracks:
         """Associate this frame's blobs with the tracks; ``person`` is the person's 0/1 foreground region."""
         n, labels, stats, cents = self._components(moving_blue)
         self.labels, self.stats = labels, stats
+        gloves_before = [(t, t.u, t.v) for t in self.tracks if t.glove and t.missed == 0]
         blobs = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= self.min_area]
         for t in self.tracks:
             t.component = 0
@@ -112,6 +119,7 @@ class BlueTracks:
                 if len(ts) == 1:
                     t.du, t.dv = 0.5 * t.du + 0.5 * (cu - t.u), 0.5 * t.dv + 0.5 * (cv_ - t.v)
                     t.u, t.v, t.area = cu, cv_, float(stats[b, cv2.CC_STAT_AREA])
+                    t.peak_area = max(t.peak_area, t.area)
                 else:  # merged: each coasts on its own velocity until they part
                     t.u, t.v = t.u + t.du, t.v + t.dv
                 t.missed, t.age = 0, t.age + 1
@@ -123,8 +131,23 @@ class BlueTracks:
         for b in blobs:
             if b in owners:
                 continue
-            self.tracks.append(self._born(b, cents[b] + 0.5, float(stats[b, cv2.CC_STAT_AREA]), labels, person, lost))
+            centre, area = cents[b] + 0.5, float(stats[b, cv2.CC_STAT_AREA])
+            born = self._born(b, centre, area, labels, person, lost)
+            born.glove = born.glove or self._cut_off_glove(centre, area, gloves_before)
+            self.tracks.append(born)
         return self.tracks
+
+    def _cut_off_glove(self, centre: np.ndarray, area: float, gloves_before: list) -> bool:
+        """The new blob lies within a glove's size of where a glove track was last frame, and it and that
+        track's piece now make at most one glove (its size unhidden)."""
+        for t, u, v in gloves_before:
+            if t.component == 0 or t not in self.tracks:
+                continue
+            reach = np.sqrt(t.peak_area / np.pi) + self.gate_px
+            if (np.hypot(centre[0] - u, centre[1] - v) <= reach
+                    and area + float(self.stats[t.component, cv2.CC_STAT_AREA]) <= PIECES_OF_ONE * t.peak_area):
+                return True
+        return False
 
     def _born(self, b: int, centre: np.ndarray, area: float, labels: np.ndarray,
               person: np.ndarray | None, lost: list[BlueTrack]) -> BlueTrack:
@@ -139,7 +162,8 @@ class BlueTracks:
         if glove is None:
             glove = bool(person is not None and self._on_person(b, labels, person))
         self._next += 1
-        return BlueTrack(self._next, float(centre[0]), float(centre[1]), 0.0, 0.0, area, glove, component=b)
+        return BlueTrack(self._next, float(centre[0]), float(centre[1]), 0.0, 0.0, area, glove, component=b,
+                         peak_area=area)
 
     def _on_person(self, b: int, labels: np.ndarray, person: np.ndarray) -> bool:
         """Most of the blob lies in the person's region, and that region is mostly not the blob: a body is attached."""

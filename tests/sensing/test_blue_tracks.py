@@ -69,3 +69,35 @@ def test_two_objects_crossing_keep_their_labels():
     g = t.glove_track()
     assert g is not None and abs(g.u - 109) < 2.0, g
     assert [x.glove for x in t.tracks].count(False) == 1
+
+
+def test_a_glove_cut_in_two_by_something_in_front_stays_the_glove():
+    """A bar in front of the glove cuts its blob; the piece beyond it, off the body's region, is the glove too."""
+    t = tracks()
+    beyond_bar = np.arange(160) < 46  # the bar covers u 46..49, just off the body's left edge (u 50)
+    for k in range(8):  # the glove moves left on the person
+        blob = disc_mask(62 - k, 50, 8)
+        t.update(blob, on_person(blob))
+    assert t.glove_track() is not None
+    for k in range(8, 24):  # behind and past the bar: two pieces, the far one cut off from the body
+        blob = disc_mask(62 - k, 50, 8)
+        blob[:, 46:50] = 0
+        t.update(blob, np.maximum(PERSON, blob * ~beyond_bar))
+        assert all(x.glove for x in t.tracks if x.component), (k, t.tracks)
+    for k in range(24, 30):  # the bar has gone: the whole glove, beyond where the bar was
+        blob = disc_mask(62 - k, 50, 8)
+        t.update(blob, np.maximum(PERSON, blob * ~beyond_bar))
+        g = t.glove_track()
+        assert g is not None and abs(g.u - (62 - k)) < 2.0, (k, t.tracks)
+
+
+def test_a_second_blob_of_a_glove_s_size_next_to_the_glove_is_not_a_piece_of_it():
+    """Within the glove's reach but too big to be a piece of it (with it, more than one glove's area)."""
+    t = BlueTracks(min_area_px=4, gate_px=10.0, keep_frames=15)  # reach: the glove's radius + 10 px
+    for k in range(10):  # the glove near the body's left edge (u 50)
+        glove = disc_mask(60, 50 + k, 8)
+        t.update(glove, on_person(glove))
+    ball = disc_mask(43, 59, 7)  # appears beside it, 17 px away, mostly off the person's region
+    t.update(np.maximum(glove, ball), np.maximum(PERSON, glove))
+    labels = sorted((round(x.u), x.glove) for x in t.tracks)
+    assert [glove for _, glove in labels] == [False, True], labels
