@@ -88,11 +88,13 @@ def main() -> int:
               "max_ms": max(latencies), "min_ms": min(latencies),
               # Inside motion (its "answering" events): the gesture queued, recognised, its clips prepared.
               "motion_ms_p50": {part: statistics.median(b[part] for b in breakdown if b.get(part) is not None)
-                                for part in ("queued", "recognise", "prepare")} if breakdown else None}
+                                for part in ("queued", "recognise", "prepare")} if breakdown else None,
+              "recognised_ahead": sum(bool(b.get("recognised_ahead")) for b in breakdown)}
     print(f"\nanswer latency over {rounds} gestures: p50 {result['p50_ms']:.1f} ms, p99 {result['p99_ms']:.1f} ms, "
           f"min {result['min_ms']:.1f} ms, max {result['max_ms']:.1f} ms")
     if result["motion_ms_p50"]:
-        print("inside motion, p50: " + ", ".join(f"{k} {v:.2f} ms" for k, v in result["motion_ms_p50"].items()))
+        print("inside motion, p50: " + ", ".join(f"{k} {v:.2f} ms" for k, v in result["motion_ms_p50"].items())
+              + f"; recognised while the hand rested: {result['recognised_ahead']} of {len(breakdown)}")
     write_json(RESULTS_DIR / "answer.json", result)
     return 0
 

@@ -11,7 +11,7 @@ from common.messages import HandSample, HumanObservation
 from common.modes import BehaviourName
 from motion_cpu.actuation.arbiter import Channel
 from motion_cpu.behaviour.base import LOOK_HERE_FIRST, BehaviourContext, Suggestion
-from motion_cpu.behaviour.gestures import GestureWorker, Job
+from motion_cpu.behaviour.gestures import GestureWorker, Job, LookAhead
 from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.presence import Presence
 from motion_cpu.behaviour.steady_head import SteadyHead
@@ -38,6 +38,10 @@ class FacingBehaviour:
     def job(self) -> Job:
         raise NotImplementedError
 
+    def ahead(self) -> LookAhead | None:
+        """What starts on a gesture before it ends (none by default)."""
+        return None
+
     def suggest(self, suggestion: Suggestion) -> None:
         """Offer the next behaviour (returned by the next tick)."""
         with self._lock:
@@ -55,7 +59,7 @@ class FacingBehaviour:
 
     def on_hand(self, sample: HandSample) -> None:
         self.presence.hand(sample, self.ctx.clock())
-        self.worker.feed(sample, self.what, self.job())
+        self.worker.feed(sample, self.what, self.job(), self.ahead())
 
     def on_human(self, obs: HumanObservation) -> None:
         now = self.ctx.clock()

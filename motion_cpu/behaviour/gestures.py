@@ -4,7 +4,9 @@ the worker thread that learns from or answers each gesture while the Zenoh threa
 The running behaviour feeds hand samples with the job that handles a finished gesture (a
 trial under imitation, an answer under interaction). SSGA-2 takes tens of ms and playback
 seconds, so one gesture may wait while the robot is busy; a newer one replaces it (counted).
-``cancel()`` - a behaviour exits - drops what waits and stops what plays.
+``cancel()`` - a behaviour exits - drops what waits and stops what plays. A behaviour may also
+give a look-ahead: it gets the gesture the segmenter expects once the hand comes to rest, on
+the worker thread while nothing else waits, and can start on it before the gesture ends.
 """
 from __future__ import annotations
 
@@ -24,6 +26,10 @@ log = logging.getLogger(__name__)
 
 #: A job: handles one gesture; ``alive()`` turns false once the job is cancelled.
 Job = Callable[[Gesture, Callable[[], bool]], None]
+#: A look-ahead: prepares for a gesture that will probably end soon (its result is the job's to check).
+LookAhead = Callable[[Gesture], None]
+#: ``what`` of a queued look-ahead (never in an event).
+_AHEAD = ""
 
 
 class GestureWorker:
@@ -44,8 +50,11 @@ class GestureWorker:
         self._thread = threading.Thread(target=self._run, name="gestures", daemon=True)
         self._thread.start()
 
-    def feed(self, sample: HandSample, what: str, job: Job) -> None:
-        """Feed one hand sample; a finished gesture is queued with ``job`` (``what`` names it in events)."""
+    def feed(self, sample: HandSample, what: str, job: Job, ahead: LookAhead | None = None) -> None:
+        """Feed one hand sample; a finished gesture is queued with ``job`` (``what`` names it in events).
+
+        With ``ahead``, the gesture expected once the hand has come to rest is given to it first.
+        """
         if (sample.width, sample.height) != self.learner.image_size:
             self.wrong_size += 1
             if self.wrong_size == 1:
@@ -56,16 +65,27 @@ class GestureWorker:
         gesture = self.segmenter.feed(sample)
         if gesture is not None:
             self.submit(gesture, what, job)
+        elif ahead is not None and (candidate := self.segmenter.take_candidate()) is not None:
+            self._look_ahead(candidate, ahead)
+
+    def _look_ahead(self, candidate: Gesture, ahead: LookAhead) -> None:
+        """Queue a look-ahead unless a gesture waits (a look-ahead never replaces one)."""
+        with self._lock:
+            generation = self._generation
+        try:
+            self._queue.put_nowait((generation, _AHEAD, candidate, lambda g, alive: ahead(g)))
+        except queue.Full:
+            pass
 
     def submit(self, gesture: Gesture, what: str, job: Job) -> None:
         """Queue a gesture for ``job``; a gesture already waiting is replaced (and counted)."""
         with self._lock:
             generation = self._generation
         try:
-            _, _, stale, _ = self._queue.get_nowait()
+            _, stale_what, stale, _ = self._queue.get_nowait()
         except queue.Empty:
             stale = None
-        if stale is not None:
+        if stale is not None and stale_what != _AHEAD:
             self.skipped += 1
             self._emit("gesture_skipped", reason="a newer gesture ended while the robot was busy",
                        frames=[stale.first_frame, stale.last_frame])
@@ -98,11 +118,17 @@ class GestureWorker:
                 generation, what, gesture, job = self._queue.get(timeout=0.2)
             except queue.Empty:
                 continue
-            if self._queued_at is not None:
-                self.last_wait_ms = (time.perf_counter() - self._queued_at) * 1e3
             alive = self._alive(generation)
             if not alive():
                 continue
+            if what == _AHEAD:
+                try:
+                    job(gesture, alive)
+                except Exception:  # only a head start: the gesture's own job does it again
+                    log.exception("look-ahead on a gesture failed")
+                continue
+            if self._queued_at is not None:
+                self.last_wait_ms = (time.perf_counter() - self._queued_at) * 1e3
             self._emit("gesture", behaviour=what, frames=[gesture.first_frame, gesture.last_frame],
                        duration_s=round(gesture.duration_s, 2), samples=len(gesture.path_uv))
             self.busy = True

@@ -1,6 +1,9 @@
 """Interaction with the person (paper section 4): recognise each gesture; answer a known one with its
 node's learned motion on both arms (``reproduction.py``); a novel one is offered to imitation.
 
+Recognition starts as soon as the hand comes to rest (the worker's look-ahead); when the
+segmenter then ends that very gesture, its answer starts without recognising it again.
+
 The head keeps the person centred while it runs. Under ``auto`` the coordinator follows the
 suggestions: a novel gesture -> an imitation trial on that very gesture; the person lost -> search.
 """
@@ -8,6 +11,8 @@ from __future__ import annotations
 
 import time
 from typing import Any
+
+import numpy as np
 
 from common.config.behaviour import BehaviourConfig
 from common.modes import BehaviourName
@@ -32,15 +37,35 @@ class InteractionBehaviour(FacingBehaviour):
         self.answered = 0
         self.unknown = 0
         self.last_answer: dict[str, Any] | None = None
+        self._ahead: tuple[Gesture, Any, Any] | None = None  # (gesture, match, motion) recognised ahead
+        self.recognised_ahead = 0
+
+    def enter(self, now_s: float, payload: Any = None) -> None:
+        self._ahead = None  # knowledge may have grown since
+        super().enter(now_s, payload)
 
     def job(self):
         return self._answer
 
+    def ahead(self):
+        return self._recognise_ahead
+
+    def _recognise_ahead(self, gesture: Gesture) -> None:
+        """The worker's look-ahead: recognise the gesture the segmenter expects to end."""
+        self._ahead = (gesture, *self.worker.learner.answer(gesture))
+
+    def _recognise(self, gesture: Gesture):
+        """The SOM's match, the node's motion, and whether the look-ahead had them (it saw this very gesture)."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is not None and _same(ahead[0], gesture):
+            self.recognised_ahead += 1
+            return ahead[1], ahead[2], True
+        return (*self.worker.learner.answer(gesture), False)
+
     def _answer(self, gesture: Gesture, alive) -> None:
         """The worker's job: recognise, then answer with both arms or offer the gesture to imitation."""
-        learner = self.worker.learner
         t0 = time.perf_counter()
-        match, motion = learner.answer(gesture)
+        match, motion, ahead = self._recognise(gesture)
         t1 = time.perf_counter()
         qe = round(match.quantisation_error, 4)
         if motion is None:
@@ -62,10 +87,11 @@ class InteractionBehaviour(FacingBehaviour):
                             "duration_s": round(clip.duration_s * self.worker.player.last_slowdown, 3),
                             "slowdown": round(self.worker.player.last_slowdown, 3),
                             "approach_s": round(self.worker.player.last_approach_s, 3),
-                            # Where the time to the first command went: queue to worker, recognition, clips.
+                            # Where the time to the first command went: queue to worker, recognition (none
+                            # left if the look-ahead recognised the gesture while the hand rested), clips.
                             "latency_ms": {"queued": None if self.worker.last_wait_ms is None
                                            else round(self.worker.last_wait_ms, 2),
-                                           "recognise": round((t1 - t0) * 1e3, 2),
+                                           "recognise": round((t1 - t0) * 1e3, 2), "recognised_ahead": ahead,
                                            "prepare": round((t2 - t1) * 1e3, 2)}}
         self.ctx.emit("answering", **self.last_answer)
         if self.worker.wait_played(end_s, alive):
@@ -73,5 +99,12 @@ class InteractionBehaviour(FacingBehaviour):
             self.ctx.emit("answered", node=match.node, answer=answer)
 
     def summary(self) -> dict[str, Any]:
-        return {"answered": self.answered, "unknown": self.unknown, "last_answer": self.last_answer,
+        return {"answered": self.answered, "unknown": self.unknown, "recognised_ahead": self.recognised_ahead,
+                "last_answer": self.last_answer,
                 "head": self.head.summary() if hasattr(self.head, "summary") else {}}
+
+
+def _same(a: Gesture, b: Gesture) -> bool:
+    """The same samples (path and times) and frames."""
+    return (a.first_frame == b.first_frame and a.last_frame == b.last_frame
+            and np.array_equal(a.timestamps_s, b.timestamps_s) and np.array_equal(a.path_uv, b.path_uv))

@@ -4,7 +4,9 @@ A gesture starts when the hand starts moving and ends when it has rested, or bee
 view, for ``rest_s``; one that is too short or too small is dropped. A stream joined while
 the hand is already moving (a restarted process, a resumed feed) waits for the hand to rest,
 or to be out of view, for ``rest_s`` first, so a gesture is never cut in from its middle. Pure: the caller feeds
-observations (with their own timestamps) and gets finished gestures back.
+observations (with their own timestamps) and gets finished gestures back. Once the hand comes
+to rest, ``take_candidate()`` gives the gesture that will end if it stays at rest, so a caller
+can start on it early (interaction recognises it while the segmenter waits out ``rest_s``).
 """
 from __future__ import annotations
 
@@ -59,6 +61,8 @@ class GestureSegmenter:
         self._skipping = False  # unarmed and the hand seen moving: a gesture joined mid-way
         self._unseen_since: float | None = None  # since when the hand has been out of view
         self._slow_since: float | None = None    # since when an unarmed stream has seen the hand slow
+        self._still = False                 # the newest sample shows the hand at rest or out of view
+        self._offered_s: float | None = None  # the last motion whose candidate take_candidate() gave
 
     @property
     def active(self) -> bool:
@@ -97,9 +101,11 @@ class GestureSegmenter:
                 self._armed, self._skipping = True, False  # out of view a while: the next motion is a start
             if self._samples and obs.stamp - self._last_motion_s >= cfg.rest_s:
                 return self._finish()
+            self._still = True
             return None
         self._unseen_since = None
         moving = self._speed_px_s(obs) >= cfg.move_speed_px_s
+        self._still = not moving
         if not self._samples:
             if not self._armed:
                 self._arm_if_resting(obs, moving)
@@ -132,24 +138,35 @@ class GestureSegmenter:
         if obs.stamp - self._slow_since >= self.config.rest_s - _EPS_S:
             self._armed, self._skipping = True, False
 
+    def take_candidate(self) -> Gesture | None:
+        """Once, when the hand has just come to rest: the gesture that ends if it stays so (None if it would be dropped)."""
+        if not (self._samples and self._still) or self._offered_s == self._last_motion_s:
+            return None
+        self._offered_s = self._last_motion_s
+        return self._gesture_until(self._last_motion_s, count=False)
+
     def flush(self) -> Gesture | None:
         """End the stream: finish a gesture in progress (if it qualifies)."""
         return self._finish() if self._samples else None
 
     def _finish(self, cut: bool = False) -> Gesture | None:
         """Close the gesture in progress: drop the resting tail, then check duration and size."""
-        cfg = self.config
-        end_s = self._samples[-1].stamp if cut else self._last_motion_s
-        samples = [s for s in self._samples if s.stamp <= end_s]
+        gesture = self._gesture_until(self._samples[-1].stamp if cut else self._last_motion_s, count=True)
         self._samples = []
         self._recent.clear()
+        return gesture
+
+    def _gesture_until(self, end_s: float, count: bool) -> Gesture | None:
+        """The gesture in progress up to ``end_s`` if it is long and large enough (``count``: in the stats)."""
+        cfg = self.config
+        samples = [s for s in self._samples if s.stamp <= end_s]
         path = np.array([[s.u, s.v] for s in samples])
         times = np.array([s.stamp for s in samples])
         if len(samples) < 2 or times[-1] - times[0] < cfg.min_duration_s:
-            self.stats.too_short += 1
+            self.stats.too_short += count
             return None
         if np.linalg.norm(path.max(axis=0) - path.min(axis=0)) < cfg.min_extent_px:
-            self.stats.too_small += 1
+            self.stats.too_small += count
             return None
-        self.stats.emitted += 1
+        self.stats.emitted += count
         return Gesture(path_uv=path, timestamps_s=times, first_frame=samples[0].frame, last_frame=samples[-1].frame)

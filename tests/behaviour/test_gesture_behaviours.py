@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from common.config import Config
+from common.messages import HandSample
 from common.modes import BehaviourName
 from motion_cpu.actuation.arbiter import Arbiter, Channel
 from motion_cpu.actuation.player import Clip, Player
@@ -125,6 +126,37 @@ def test_known_gesture_is_answered_on_both_arms_with_the_phase_offset(rig):
     assert answering["answer"] == "different_phase"
     assert answering["delays_s"][1] == pytest.approx(0.5 * answering["duration_s"], abs=1e-3)
     assert arbiter.owner(Channel.LEFT_ARM) == "interaction" and arbiter.owner(Channel.RIGHT_ARM) == "interaction"
+    wait_event("answered")
+
+
+def _hand_stream(path: np.ndarray, rate_hz: float = 30.0, rest_s: float = 1.0) -> list[HandSample]:
+    """A gesture as sensing sends it: at rest, the path, at rest again."""
+    uv = [path[0]] * int(rest_s * rate_hz) + list(path) + [path[-1]] * int(rest_s * rate_hz)
+    return [HandSample(frame=k, stamp=k / rate_hz, found=True, u=float(u), v=float(v)) for k, (u, v) in enumerate(uv)]
+
+
+def test_a_known_gesture_is_recognised_while_the_hand_rests_and_answered_without_recognising_again(rig):
+    ctx, interaction, imitation, events, wait_event, arbiter = rig
+    imitation.enter(time.monotonic())
+    imitation.worker.submit(gesture("square", 1), "trial", imitation._trial)
+    wait_event("reproduced")
+    imitation.exit(time.monotonic())
+    learner = interaction.worker.learner
+    calls = []
+    real_answer = learner.answer
+    learner.answer = lambda g: calls.append(g) or real_answer(g)
+    interaction.enter(time.monotonic())
+    for sample in _hand_stream(gesture("square", 2).path_uv):
+        interaction.on_hand(sample)
+        deadline = time.monotonic() + 5.0  # the worker takes up what was queued (a look-ahead runs before a job)
+        while not interaction.worker._queue.empty() and time.monotonic() < deadline:
+            time.sleep(0.001)
+    answering = wait_event("answering")
+    assert answering["latency_ms"]["recognised_ahead"] is True
+    assert len(calls) == 1 and interaction.recognised_ahead == 1
+    # The look-ahead saw exactly the gesture the segmenter then ended.
+    gestures = [d for k, d in events if k == "gesture" and d["behaviour"] == "answer"]
+    assert len(gestures) == 1 and gestures[0]["samples"] == len(calls[0].path_uv)
     wait_event("answered")
 
 

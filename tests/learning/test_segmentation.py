@@ -133,3 +133,51 @@ def test_a_dropout_of_a_frame_mid_gesture_does_not_arm_a_joined_stream():
         s.feed(None if i == 3 else uv)  # joined mid-gesture, and the tracker lost the glove for one frame
     s.rest(path[-1], 1.0)
     assert s.gestures == []
+
+
+def _candidates_and_gestures(s: Stream, steps):
+    """Feed (uv or None) steps; the candidates taken after each step and the gestures, in order."""
+    out = []
+    for uv in steps:
+        before = len(s.gestures)
+        s.feed(uv)
+        if len(s.gestures) > before:
+            out.append(("gesture", s.gestures[-1]))
+        candidate = s.seg.take_candidate()
+        if candidate is not None:
+            out.append(("candidate", candidate))
+    return out
+
+
+def test_the_candidate_once_the_hand_rests_is_the_gesture_that_then_ends():
+    s = Stream(GestureSegmenter())
+    s.rest([20, 60], 1.0)
+    stroke = [[20 + 3 * i, 60] for i in range(40)]
+    seen = _candidates_and_gestures(s, stroke + [stroke[-1]] * 20)
+    assert [kind for kind, _ in seen] == ["candidate", "gesture"]  # once, before the gesture ends
+    (_, candidate), (_, gesture) = seen
+    assert candidate.first_frame == gesture.first_frame and candidate.last_frame == gesture.last_frame
+    assert np.array_equal(candidate.path_uv, gesture.path_uv)
+    assert np.array_equal(candidate.timestamps_s, gesture.timestamps_s)
+
+
+def test_a_hand_that_moves_on_gives_a_new_candidate_and_the_gesture_is_the_last_one():
+    s = Stream(GestureSegmenter(SegmentationConfig(rest_s=0.4)))
+    s.rest([20, 60], 1.0)
+    first = [[20 + 3 * i, 60] for i in range(30)]
+    pause = [first[-1]] * 6                         # 0.2 s: short of rest_s
+    second = [[first[-1][0], 60 + 3 * i] for i in range(30)]
+    seen = _candidates_and_gestures(s, first + pause + second + [second[-1]] * 20)
+    assert [kind for kind, _ in seen] == ["candidate", "candidate", "gesture"]
+    early, late, gesture = (g for _, g in seen)
+    assert early.last_frame < late.last_frame == gesture.last_frame
+    assert np.array_equal(late.path_uv, gesture.path_uv)
+
+
+def test_no_candidate_for_a_movement_too_short_to_be_a_gesture_or_while_the_hand_moves():
+    s = Stream(GestureSegmenter())
+    s.rest([20, 60], 1.0)
+    assert _candidates_and_gestures(s, [[20 + 3 * i, 60] for i in range(40)]) == []  # still moving
+    s2 = Stream(GestureSegmenter())
+    s2.rest([20, 60], 1.0)
+    assert _candidates_and_gestures(s2, [[20 + 4 * i, 60] for i in range(3)] + [[28, 60]] * 20) == []
