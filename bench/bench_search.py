@@ -2,18 +2,20 @@
 
 Real processes (`hubot up --mode search`: CAN bridge, motion, sim with camera, sensing) on their
 own loopback ports, one stack per seeded entry: the person appears `--enter-s` of sim time after
-the sim starts, on a seeded side, outside the head camera's view at pan 0, walks to a seeded spot
+the sim starts (plus a seeded share of `--enter-spread-s`, so that entries meet the search at every
+phase of its sweeps and turns), on a seeded side, outside the head camera's view at pan 0, walks to a seeded spot
 (within +-55 deg, 1.1-1.6 m) and steps up to `--step-m` between gestures. Entry -> centred is
 from the sim time at entry to the sim time when motion announces `person_centred` (checked
 against the truth's centroid then); the steady-state error is the truth's person centroid minus
 the image centre on frames where the person has stood still for 1.5 s, after centring.
 Goals: found and centred within 10 s in 95 % of entries; steady-state error <= 8 px at 160x120.
-Run: ``python bench/bench_search.py [--entries N] [--first-seed S]``.
+Run: ``python bench/bench_search.py [--entries N] [--first-seed S] [--enter-spread-s S] [--in-process]``.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import random
 import statistics
 import sys
 import tempfile
@@ -114,8 +116,9 @@ def run_entry(seed: int, args: argparse.Namespace, tmp: Path) -> dict:
 def run_in_process(seed: int, args: argparse.Namespace) -> dict:
     """The same entry without processes: World frames, the sensing pipeline and SearchBehaviour in one loop.
 
-    The head follows the trajectory generator exactly (no servo lag, no bus); frames reach the
-    behaviour one frame period after they are taken. For quick iterations on sensing and search.
+    The head and the wheels follow the trajectory generator exactly (no servo lag, no bus; the base
+    turns as the commanded wheels drive it); frames reach the behaviour one frame period after they
+    are taken. For quick iterations on sensing and search.
     """
     import pybullet as p
     from common.joints import JOINTS, WHEELS
@@ -151,12 +154,15 @@ def run_in_process(seed: int, args: argparse.Namespace) -> dict:
             clock["pose"] = {"head_pan": cmd["head_pan"], "head_tilt": cmd["head_tilt"]}
             for joint in ("head_pan", "head_tilt"):
                 p.resetJointState(robot.body, link[f"{joint}_link"], cmd[joint], physicsClientId=client)
+            robot.drive_base(period_s, np.array([cmd[w.name] for w in WHEELS]))  # the wheels as commanded
             clock["t"] += period_s
             if clock["t"] >= next_frame_s:
                 next_frame_s += frame_period_s
                 world.step(clock["t"])
                 image, scene = world.render()
-                head = (-cmd["head_pan"], cmd["head_tilt"]) if cfg.sensing.use_head_pose else None  # the exact head
+                # The camera's exact azimuth in the room (head pan on the base's yaw) and elevation.
+                head = ((-(cmd["head_pan"] + robot.base_yaw_rad), cmd["head_tilt"]) if cfg.sensing.use_head_pose
+                        else None)
                 human = (oracle(frame, clock["t"], scene["person"], image.shape) if args.oracle
                          else pipeline.process(CameraFrame(frame, clock["t"], image), head).human)
                 frame += 1
@@ -254,6 +260,9 @@ def main() -> int:
     ap.add_argument("--entries", type=int, default=10, help="seeded entries (one stack each)")
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--enter-s", type=float, default=12.0, help="sim time of the entry (s): after sensing is up")
+    ap.add_argument("--enter-spread-s", type=float, default=0.0,
+                    help="each entry's time is --enter-s plus a seeded draw from [0, this) (s): entries at "
+                         "every phase of the search's sweeps and turns")
     ap.add_argument("--step-m", type=float, default=0.5, help="sim.person_step_max_m: steps between gestures")
     ap.add_argument("--steady-s", type=float, default=15.0, help="sim seconds observed after centring")
     ap.add_argument("--timeout-s", type=float, default=40.0, help="sim seconds after entry before giving up")
@@ -272,10 +281,13 @@ def main() -> int:
     runs = []
     with tempfile.TemporaryDirectory(prefix="bench_search_") as tmp:
         for seed in range(args.first_seed, args.first_seed + args.entries):
-            r = run_in_process(seed, args) if args.in_process else run_entry(seed, args, Path(tmp))
+            entry = argparse.Namespace(**vars(args))
+            entry.enter_s = round(args.enter_s + random.Random(seed).uniform(0.0, args.enter_spread_s), 2)
+            r = run_in_process(seed, entry) if args.in_process else run_entry(seed, entry, Path(tmp))
+            r["enter_s"] = entry.enter_s
             runs.append(r)
             du = r.get("steady_du_px", [])
-            print(f"seed {seed:3d}  from {r['side'] or '?':5s}  spot {r['spot_bearing_deg']!s:>6} deg  "
+            print(f"seed {seed:3d}  enters at {entry.enter_s:5.2f} s from {r['side'] or '?':5s}  spot {r['spot_bearing_deg']!s:>6} deg  "
                   f"found {r['found_s']!s:>6} s  centred {r['centred_s']!s:>6} s  "
                   f"(motion said centred at {r.get('motion_centred_s')!s:>6} s, truth err then "
                   f"{r['truth_error_at_centred_px']})  steady |du| p50 {pct(du, 50):.1f} p95 {pct(du, 95):.1f} px, "

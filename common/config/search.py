@@ -51,7 +51,7 @@ class SearchConfig:
     #: Tilt of the dwell points (rad), used in turn along the pan sweep (a zig-zag over the tilt range).
     sweep_tilt_rad: list[float] = field(default_factory=lambda: [0.0, -0.25])
     #: Time at each dwell point once the head is there (s): sensing relearns its background after a move.
-    dwell_s: float = 1.0
+    dwell_s: float = 0.6
     #: A dwell point not reached within this long is taken as reached (s; e.g. no joint states).
     move_timeout_s: float = 2.0
     #: A tracked person not seen for this long is lost: sweep again (s).
@@ -73,6 +73,11 @@ class SearchConfig:
     # --- base turns (after a full sweep finds nobody) ---
     #: Base turn after an empty sweep (rad, + is to the robot's left / counter-clockwise); 0 = never turn.
     base_turn_rad: float = math.pi / 2
+    #: Every other sweep faces the heading this search began at (its home): the turns go out by
+    #: ``base_turn_rad`` to one side, back home, out to the other side, back, each further until the
+    #: head's reach has covered the whole circle. A partner robot is set down facing the people it
+    #: serves. false: every turn is ``base_turn_rad`` the same way round.
+    return_home: bool = True
     #: Wheel speed while turning (rad/s of each wheel, opposite on the two).
     base_turn_wheel_rad_s: float = 3.0
     #: Wheel radius and distance between the wheels (m), as in sim/urdf/hubot.urdf, for the turn's duration.
@@ -115,6 +120,7 @@ class SearchConfig:
         f.number(s, "reach_after_s", self.reach_after_s, lo=0.0, hi=60.0)
         f.number(s, "no_turn_after_seen_s", self.no_turn_after_seen_s, lo=0.0, hi=3600.0)
         f.number(s, "base_turn_rad", self.base_turn_rad, lo=-2 * math.pi, hi=2 * math.pi)
+        f.bool_(s, "return_home", self.return_home)
         f.number(s, "base_turn_wheel_rad_s", self.base_turn_wheel_rad_s, lo=0.0, lo_open=True, hi=100.0)
         f.number(s, "wheel_radius_m", self.wheel_radius_m, lo=0.0, lo_open=True, hi=2.0)
         f.number(s, "wheel_track_m", self.wheel_track_m, lo=0.0, lo_open=True, hi=5.0)

@@ -2,8 +2,9 @@
 
 Phases: ``sweeping`` - the head visits dwell points over the pan range (zig-zagging through
 the sweep tilts), staying ``dwell_s`` at each so sensing's background settles and a person
-shows up; ``turning`` - after a full sweep found nobody, the base turns by ``base_turn_rad``
-(the wheels, velocity-commanded), then a new sweep starts; ``tracking`` - a person is seen:
+shows up; ``turning`` - after a full sweep found nobody, the base turns (the wheels,
+velocity-commanded; ``turn_headings``: out and back home in turn, or ``base_turn_rad`` the
+same way round each time), then a new sweep starts; ``tracking`` - a person is seen:
 the head servo centres them and follows them as they move. Once centred the behaviour
 suggests interaction (the coordinator follows only under ``auto``); lost for
 ``lost_timeout_s``, it first looks ``lost_dwell_s`` where the person was last seen, then
@@ -35,6 +36,20 @@ def sweep_points(cfg: SearchConfig) -> list[tuple[float, float]]:
     pans = [PAN.lower_rad + k * (PAN.upper_rad - PAN.lower_rad) / n for k in range(n + 1)]
     tilts = cfg.sweep_tilt_rad
     return [(pan, tilts[k % len(tilts)]) for k, pan in enumerate(pans)]
+
+
+def turn_headings(cfg: SearchConfig) -> list[float]:
+    """Base headings (rad from home) the sweeps after the first face in turn; the list repeats.
+
+    With ``return_home``: +a, 0, -a, 0, +2a, 0, -2a, 0, ... for a = ``base_turn_rad``, out to the
+    first k*a at which the head's reach (pan range plus half the camera's view) closes the circle.
+    """
+    a = cfg.base_turn_rad
+    if not cfg.return_home or a == 0.0:
+        return [a]
+    reach = max(abs(PAN.lower_rad), PAN.upper_rad) + math.radians(cfg.camera_hfov_deg) / 2
+    furthest = max(1, math.ceil((math.pi - reach) / abs(a) - 1e-9))
+    return [h for k in range(1, furthest + 1) for h in (k * a, 0.0, -k * a, 0.0)]
 
 
 def turn_duration_s(cfg: SearchConfig, angle_rad: float | None = None) -> float:
@@ -69,11 +84,15 @@ class SearchBehaviour:
         self._reach_turn = False             # the turn under way brings a tracked person within reach
         self._beyond_reach_since: float | None = None
         self.reach_turns = 0
+        self._headings = turn_headings(cfg)
+        self._next_heading = 0             # index into _headings of the next empty-sweep turn
+        self.heading_rad = 0.0             # base yaw from where this visit began (the turns' sum)
 
     # --- Behaviour protocol ---
     def enter(self, now_s: float, payload: Any = None) -> None:
         self._active = True
         self.sweeps = self.turns = 0
+        self._next_heading, self.heading_rad = 0, 0.0
         self._look_first, self._seen_s = None, None
         self.servo.reset(now_s)
         self.ctx.arbiter.claim(self.name.value, Channel.HEAD, self._head_request)
@@ -108,6 +127,7 @@ class SearchBehaviour:
         if self.phase == TURNING:
             if now_s >= self._turn_until_s:
                 self.ctx.arbiter.release(self.name.value, (Channel.BASE,))
+                self.heading_rad += self._turn_rad
                 if self._reach_turn:  # the person is within the head's reach now: track on
                     self._reach_turn, self.phase, self._beyond_reach_since = False, TRACKING, None
                 else:
@@ -120,7 +140,8 @@ class SearchBehaviour:
         return {"phase": self.phase, "error_px": self._error_list(),
                 "centred": self._active and self.phase == TRACKING and self.servo.centred(self.ctx.clock()),
                 "sweeps": self.sweeps, "turns": self.turns, "reach_turns": self.reach_turns,
-                "found": self.found, "point": self._order[0] if self._order and self.phase == SWEEPING else None,
+                "heading_rad": round(self.heading_rad, 3), "found": self.found,
+                "point": self._order[0] if self._order and self.phase == SWEEPING else None,
                 "servo": self.servo.summary()}
 
     # --- phases ---
@@ -201,7 +222,16 @@ class SearchBehaviour:
         if self.cfg.base_turn_rad == 0.0 or seen_lately:
             self._start_sweep(now_s)
             return
-        self._start_turn(now_s, self.cfg.base_turn_rad, reach=False)
+        self._start_turn(now_s, self._empty_sweep_turn(), reach=False)
+
+    def _empty_sweep_turn(self) -> float:
+        """The turn to the next heading of ``turn_headings`` (a reach turn on the way is taken back too)."""
+        if not self.cfg.return_home:
+            return self.cfg.base_turn_rad
+        target = self._headings[self._next_heading % len(self._headings)]
+        self._next_heading += 1
+        turn = math.remainder(target - self.heading_rad, 2 * math.pi)
+        return turn if abs(turn) > 1e-6 else self._empty_sweep_turn()
 
     def _beyond_reach(self, now_s: float) -> bool:
         """The head is at its pan limit and the person still further out, for ``reach_after_s``."""
@@ -227,6 +257,7 @@ class SearchBehaviour:
         self._turn_until_s = now_s + duration
         self.ctx.arbiter.claim(self.name.value, Channel.BASE, self._base_request)
         self.ctx.emit("base_turn", angle_rad=round(angle_rad, 3), duration_s=round(duration, 2), sweeps=self.sweeps,
+                      heading_rad=round(self.heading_rad + angle_rad, 3),
                       reason="toward the person, beyond the head's reach" if reach else "an empty sweep")
 
     # --- requests (called by the driver's thread) ---

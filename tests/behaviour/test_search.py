@@ -11,7 +11,7 @@ from common.config import load_config
 from common.joints import BY_NAME
 from common.modes import BehaviourName
 from motion_cpu.actuation.arbiter import Channel
-from motion_cpu.behaviour.search import TRACKING, TURNING, SearchBehaviour, sweep_points, turn_duration_s
+from motion_cpu.behaviour.search import TRACKING, TURNING, SearchBehaviour, sweep_points, turn_duration_s, turn_headings
 from tests.behaviour.head_world import HEIGHT, WIDTH, HeadWorld, bearing_point
 
 
@@ -86,6 +86,47 @@ def test_the_turn_drives_the_wheels_in_opposite_senses_for_the_turn_angle_then_s
     assert yaw == pytest.approx(cfg.base_turn_rad, rel=0.1)
     assert abs(wheels[-1, 1]) < 1e-6
     assert turn_duration_s(cfg) > 0
+
+
+def _empty_sweep_turns(world: HeadWorld, search: SearchBehaviour, count: int) -> list[dict]:
+    """Run empty sweeps until ``count`` base turns have ended; their events."""
+    run(world, search, 200.0, until=lambda _: world.event_names().count("base_turn") >= count
+        and search.phase != TURNING)
+    return [kw for e, kw in world.events if e == "base_turn"]
+
+
+def test_the_turns_go_out_to_each_side_and_back_home_in_turn():
+    world = HeadWorld()
+    search = make(world)
+    a = search.cfg.base_turn_rad
+    turns = _empty_sweep_turns(world, search, 4)
+    run(world, search, 2.0)  # the wheels ramp down after the release
+    assert [t["angle_rad"] for t in turns] == pytest.approx([a, -a, -a, a], abs=1e-3)
+    assert [t["heading_rad"] for t in turns] == pytest.approx([a, 0.0, -a, 0.0], abs=1e-3)
+    # The wheels took the base back where it began (integrated yaw), within the ramps' rounding.
+    cfg = search.cfg
+    wheels = np.array(world.wheels)
+    yaw = np.sum((wheels[:, 1] - wheels[:, 2]) * cfg.wheel_radius_m / cfg.wheel_track_m) / world.command_rate_hz
+    assert abs(yaw) <= 0.1 * a and search.heading_rad == pytest.approx(0.0, abs=1e-9)
+
+
+def test_without_return_home_every_turn_goes_the_same_way_round():
+    world = HeadWorld()
+    search = make(world, return_home=False)
+    a = search.cfg.base_turn_rad
+    turns = _empty_sweep_turns(world, search, 3)
+    assert [t["angle_rad"] for t in turns] == pytest.approx([a, a, a], abs=1e-3)
+    assert search.heading_rad == pytest.approx(3 * a)
+
+
+@pytest.mark.parametrize("step, furthest", [(np.pi / 2, 1), (0.8, 2), (0.5, 3)])
+def test_the_turns_reach_out_until_the_head_covers_the_circle(step, furthest):
+    cfg = dataclasses.replace(load_config().search, base_turn_rad=step)
+    headings = turn_headings(cfg)
+    assert headings[1::2] == [0.0] * (2 * furthest)
+    assert max(headings) == pytest.approx(furthest * step)
+    reach = BY_NAME["head_pan"].upper_rad + np.radians(cfg.camera_hfov_deg) / 2
+    assert furthest * step + reach >= np.pi and (furthest - 1) * step + reach < np.pi
 
 
 def test_a_person_in_view_is_found_centred_and_handed_to_interaction():
