@@ -248,7 +248,8 @@ def test_a_lost_person_is_looked_for_where_they_were_last_seen_before_the_sweep(
 
 def test_no_base_turn_soon_after_a_person_was_seen_but_later_there_is():
     world, search = _found_then_gone(no_turn_after_seen_s=40.0)
-    run(world, search, 38.0)
+    # The person was last seen lost_timeout_s before they were declared lost: stop short of 40 s after that.
+    run(world, search, 40.0 - search.cfg.lost_timeout_s - 0.5)
     assert search.sweeps >= 1 and "base_turn" not in world.event_names()
     run(world, search, 30.0, until=lambda _: search.phase == TURNING)
     assert search.phase == TURNING and world.event_names().count("base_turn") == 1
