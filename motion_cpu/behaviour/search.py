@@ -131,7 +131,7 @@ class SearchBehaviour:
                 if self._reach_turn:  # the person is within the head's reach now: track on
                     self._reach_turn, self.phase, self._beyond_reach_since = False, TRACKING, None
                 else:
-                    self._start_sweep(now_s)
+                    self._start_sweep(now_s, beyond_home=True)
             return None
         self._tick_sweep(now_s)
         return None
@@ -164,8 +164,13 @@ class SearchBehaviour:
             return Suggestion(BehaviourName.INTERACTION, reason=f"person centred ({du:+.1f}, {dv:+.1f}) px")
         return None
 
-    def _start_sweep(self, now_s: float) -> None:
-        """Visit every dwell point once, starting at the one nearest to the head's current pan."""
+    def _start_sweep(self, now_s: float, beyond_home: bool = False) -> None:
+        """Visit every dwell point once, starting at the one nearest to the head's current pan.
+
+        ``beyond_home`` (a sweep after an empty sweep's turn away from home, with ``return_home``):
+        only the points that look where the home sweep's points do not (the room direction
+        heading + pan outside the pan range); the home sweep comes round again next.
+        """
         self.phase = SWEEPING
         pan = self._measured_pan()
         order = list(range(len(self.points)))
@@ -176,6 +181,10 @@ class SearchBehaviour:
             order = order[nearest::-1] + order[nearest + 1:]
         else:
             order = order[nearest:] + order[:nearest][::-1]
+        if beyond_home and self.cfg.return_home and abs(self.heading_rad) > 1e-6:
+            away = [k for k in order
+                    if not PAN.lower_rad <= math.remainder(self.heading_rad + self.points[k][0], 2 * math.pi) <= PAN.upper_rad]
+            order = away or order
         self._order = order
         self._go_to_point(now_s)
 

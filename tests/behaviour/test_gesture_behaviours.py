@@ -113,12 +113,17 @@ def test_novel_gesture_goes_to_imitation_which_learns_plays_and_hands_back(rig):
     assert arbiter.owner(Channel.RIGHT_ARM) is None  # freed once played
 
 
-def test_known_gesture_is_answered_on_both_arms_with_the_phase_offset(rig):
-    ctx, interaction, imitation, events, wait_event, arbiter = rig
+def _learn_square(imitation, wait_event) -> None:
+    """One imitation trial on a square, so that the next square is known."""
     imitation.enter(time.monotonic())
     imitation.worker.submit(gesture("square", 1), "trial", imitation._trial)
     wait_event("reproduced")
     imitation.exit(time.monotonic())
+
+
+def test_known_gesture_is_answered_on_both_arms_with_the_phase_offset(rig):
+    ctx, interaction, imitation, events, wait_event, arbiter = rig
+    _learn_square(imitation, wait_event)
     interaction.enter(time.monotonic())
     interaction.worker.submit(gesture("square", 2), "answer", interaction._answer)
     answering = wait_event("answering")
@@ -137,10 +142,7 @@ def _hand_stream(path: np.ndarray, rate_hz: float = 30.0, rest_s: float = 1.0) -
 
 def test_a_known_gesture_is_recognised_while_the_hand_rests_and_answered_without_recognising_again(rig):
     ctx, interaction, imitation, events, wait_event, arbiter = rig
-    imitation.enter(time.monotonic())
-    imitation.worker.submit(gesture("square", 1), "trial", imitation._trial)
-    wait_event("reproduced")
-    imitation.exit(time.monotonic())
+    _learn_square(imitation, wait_event)
     learner = interaction.worker.learner
     calls = []
     real_answer = learner.answer

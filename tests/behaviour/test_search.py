@@ -110,6 +110,18 @@ def test_the_turns_go_out_to_each_side_and_back_home_in_turn():
     assert abs(yaw) <= 0.1 * a and search.heading_rad == pytest.approx(0.0, abs=1e-9)
 
 
+def test_a_sweep_away_from_home_looks_only_where_the_home_sweep_does_not():
+    world = HeadWorld()
+    search = make(world)
+    pan = BY_NAME["head_pan"]
+    _empty_sweep_turns(world, search, 1)  # now facing +base_turn_rad
+    away = [search.points[k][0] for k in search._order]
+    assert away and all(not pan.lower_rad <= search.heading_rad + p <= pan.upper_rad for p in away), away
+    assert len(away) < len(search.points)
+    _empty_sweep_turns(world, search, 2)  # back home: the whole sweep
+    assert search.heading_rad == pytest.approx(0.0) and len(search._order) == len(search.points)
+
+
 def test_without_return_home_every_turn_goes_the_same_way_round():
     world = HeadWorld()
     search = make(world, return_home=False)
