@@ -19,7 +19,7 @@ import numpy as np
 
 #: The person's region must be at least this many times the blob's area besides the blob (the arm and body).
 BODY_TO_BLOB = 3.0
-#: A new blob and the glove's piece together at most this share of the glove's area last frame: a piece of it.
+#: A new blob and the glove's remaining piece together at most this share of the glove's unhidden area: a piece of it.
 PIECES_OF_ONE = 1.25
 
 
@@ -131,10 +131,8 @@ class BlueTracks:
         for b in blobs:
             if b in owners:
                 continue
-            centre, area = cents[b] + 0.5, float(stats[b, cv2.CC_STAT_AREA])
-            born = self._born(b, centre, area, labels, person, lost)
-            born.glove = born.glove or self._cut_off_glove(centre, area, gloves_before)
-            self.tracks.append(born)
+            self.tracks.append(self._born(b, cents[b] + 0.5, float(stats[b, cv2.CC_STAT_AREA]), labels, person,
+                                          lost, gloves_before))
         return self.tracks
 
     def _cut_off_glove(self, centre: np.ndarray, area: float, gloves_before: list) -> bool:
@@ -150,8 +148,9 @@ class BlueTracks:
         return False
 
     def _born(self, b: int, centre: np.ndarray, area: float, labels: np.ndarray,
-              person: np.ndarray | None, lost: list[BlueTrack]) -> BlueTrack:
-        """A new blob: the label of a lost track it could be, else glove only if it lies on the person."""
+              person: np.ndarray | None, lost: list[BlueTrack], gloves_before: list) -> BlueTrack:
+        """A new blob: the label of a lost track it could be, else glove if it is a piece cut off the glove
+        or lies on the person."""
         glove = None
         best = np.inf
         for t in lost:
@@ -160,7 +159,8 @@ class BlueTracks:
             if d <= self._gate(t) + 0.5 * np.sqrt(area) and d < best:
                 best, glove = d, t.glove
         if glove is None:
-            glove = bool(person is not None and self._on_person(b, labels, person))
+            glove = self._cut_off_glove(centre, area, gloves_before) or bool(
+                person is not None and self._on_person(b, labels, person))
         self._next += 1
         return BlueTrack(self._next, float(centre[0]), float(centre[1]), 0.0, 0.0, area, glove, component=b,
                          peak_area=area)
