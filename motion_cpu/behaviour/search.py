@@ -43,10 +43,11 @@ def turn_headings(cfg: SearchConfig) -> list[float]:
 
     With ``return_home``: +a, 0, -a, 0, +2a, 0, -2a, 0, ... for a = ``base_turn_rad``, out to the
     first k*a at which the head's reach (pan range plus half the camera's view) closes the circle.
+    Without it (or with no turns) there are no headings: every turn is ``base_turn_rad``.
     """
     a = cfg.base_turn_rad
     if not cfg.return_home or a == 0.0:
-        return [a]
+        return []
     reach = max(abs(PAN.lower_rad), PAN.upper_rad) + math.radians(cfg.camera_hfov_deg) / 2
     furthest = max(1, math.ceil((math.pi - reach) / abs(a) - 1e-9))
     return [h for k in range(1, furthest + 1) for h in (k * a, 0.0, -k * a, 0.0)]
@@ -235,12 +236,15 @@ class SearchBehaviour:
 
     def _empty_sweep_turn(self) -> float:
         """The turn to the next heading of ``turn_headings`` (a reach turn on the way is taken back too)."""
-        if not self.cfg.return_home:
+        if not self._headings:
             return self.cfg.base_turn_rad
-        target = self._headings[self._next_heading % len(self._headings)]
-        self._next_heading += 1
-        turn = math.remainder(target - self.heading_rad, 2 * math.pi)
-        return turn if abs(turn) > 1e-6 else self._empty_sweep_turn()
+        for _ in self._headings:  # the next heading the base is not already at
+            target = self._headings[self._next_heading % len(self._headings)]
+            self._next_heading += 1
+            turn = math.remainder(target - self.heading_rad, 2 * math.pi)
+            if abs(turn) > 1e-6:
+                return turn
+        return self.cfg.base_turn_rad
 
     def _beyond_reach(self, now_s: float) -> bool:
         """The head is at its pan limit and the person still further out, for ``reach_after_s``."""
