@@ -14,6 +14,16 @@ from common.config import load_config
 from common.zenoh_session import get_one, open_session
 
 
+_OUT = threading.Lock()
+
+
+def emit(kind: str, text: str) -> None:
+    """One whole line: events (a Zenoh thread) and states (the main loop) must not interleave within a line."""
+    with _OUT:
+        sys.stdout.write(f"{kind} {text}\n")
+        sys.stdout.flush()
+
+
 def main(argv: list[str]) -> int:
     cfg = load_config(environ={}, overrides=argv)
     stop = threading.Event()
@@ -27,15 +37,15 @@ def main(argv: list[str]) -> int:
 
     prefix = cfg.zenoh.prefix
     subs = [session.declare_subscriber(f"{prefix}/motion/events",
-                                       lambda s: print("EVENT", s.payload.to_bytes().decode(), flush=True)),
+                                       lambda s: emit("EVENT", s.payload.to_bytes().decode())),
             session.declare_subscriber(f"{prefix}/sensing/hand", on_hand)]
-    print("PROBE up", flush=True)
+    emit("PROBE", "up")
     while not stop.wait(0.3):
         payload = get_one(session, f"{prefix}/motion/state", timeout_s=1.0)
         if payload is not None:
             state = json.loads(payload)
             state["hand_samples"] = hands[0]
-            print("STATE", json.dumps(state), flush=True)
+            emit("STATE", json.dumps(state))
     for s in subs:
         s.undeclare()
     session.close()

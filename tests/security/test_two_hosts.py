@@ -68,12 +68,15 @@ class NsProc:
             line = line.rstrip()
             kind, _, rest = line.partition(" ")
             with self._lock:
-                if kind == "STATE":
-                    self.state = json.loads(rest)
-                elif kind == "EVENT":
-                    self.events.append(json.loads(rest) | {"seen_s": time.monotonic()})
-                else:
-                    self.lines.append(line)
+                try:
+                    if kind == "STATE":
+                        self.state = json.loads(rest)
+                    elif kind == "EVENT":
+                        self.events.append(json.loads(rest) | {"seen_s": time.monotonic()})
+                    else:
+                        self.lines.append(line)
+                except json.JSONDecodeError as err:  # kept for the failure report; the reader goes on
+                    self.lines.append(f"undecodable {kind} line ({err}): {line}")
 
     def wait_line(self, needle: str, timeout_s: float) -> None:
         def found():
