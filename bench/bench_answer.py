@@ -34,21 +34,24 @@ ARM_NODES = {BY_NAME[n].node_id for arm in ARM_JOINTS.values() for n in arm}
 STEP_RAD = 1e-4
 
 
-def first_moving_command(frames, since_s: float) -> float | None:
-    """Time of the first arm JointCommand after ``since_s`` that differs from the one before it."""
+def moving_command(since_s: float):
+    """A frame matcher, fed every frame in order: true on the first arm JointCommand after ``since_s``
+    that differs from the one before it."""
     last: dict[int, float] = {}
-    for t, f in frames:
+
+    def match(t: float, f) -> bool:
         if not isinstance(f, proto.JointCommandFrame) or f.node_id not in ARM_NODES:
-            continue
-        if t >= since_s and f.node_id in last and abs(f.position_rad - last[f.node_id]) >= STEP_RAD - 1e-9:
-            return t
+            return False
+        moved = t >= since_s and f.node_id in last and abs(f.position_rad - last[f.node_id]) >= STEP_RAD - 1e-9
         last[f.node_id] = f.position_rad
-    return None
+        return moved
+    return match
 
 
 def arms_at_rest(stack, for_s: float = 0.5) -> bool:
     t0 = time.monotonic() - for_s
-    return first_moving_command(stack.monitor.decoded(t0 - 0.05), t0) is None
+    match = moving_command(t0)
+    return not any(match(t, f) for t, f in stack.monitor.decoded(t0 - 0.05))
 
 
 def main() -> int:
@@ -77,8 +80,8 @@ def main() -> int:
                 # same segmenter on them names the sample that closed the gesture there.
                 close_at = closing_index(stream, cfg.segmentation)
                 t_close = sent[close_at]
-                t_first = wait_for(lambda: first_moving_command(stack.monitor.decoded(t_close - 0.05), t_close), 30,
-                                   "the answer's first command")
+                t_first = stack.monitor.wait_first(moving_command(t_close), t_close - 0.05, 30,
+                                                   "the answer's first command")
                 latencies.append((t_first - t_close) * 1000)
                 print(f"round {k + 1}: {latencies[-1]:.1f} ms", flush=True)
         finally:

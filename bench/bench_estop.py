@@ -35,10 +35,8 @@ def engage_latency_ms(stack) -> float:
     t0 = time.monotonic()
     stack.session.put(stack.keys.motion_estop, b"engage", priority=zenoh.Priority.REAL_TIME, express=True,
                       congestion_control=zenoh.CongestionControl.BLOCK)
-
-    def seen():
-        return next((t for t, f in stack.monitor.decoded(t0) if isinstance(f, proto.EStopFrame) and f.engage), None)
-    t1 = wait_for(seen, 10, "the EStop frame", step_s=0.001)
+    t1 = stack.monitor.wait_first(lambda _t, f: isinstance(f, proto.EStopFrame) and f.engage, t0, 10,
+                                  "the EStop frame")
     return (t1 - t0) * 1000
 
 
@@ -65,8 +63,10 @@ def stream_health(stack, seconds: float) -> dict:
     holds = sum(1 for _, f in frames if isinstance(f, proto.JointStateFrame) and f.watchdog_hold and not f.estop_latched)
     times = [t for t, f in frames if isinstance(f, proto.JointCommandFrame) and f.node_id == 3]
     gaps = [b - a for a, b in zip(times, times[1:])]
+    loop = stack.state("motion")["bus"]["command_loop"]  # motion's own last 1000 ticks: the same 10 s
     return {"watchdog_hold_frames": holds, "max_command_gap_ms": round(max(gaps) * 1000, 1) if gaps else None,
-            "command_rate_hz": round(len(times) / seconds, 1)}
+            "command_rate_hz": round(len(times) / seconds, 1), "motion_loop_gap_ms_max": loop["gap_ms_max"],
+            "motion_loop_gap_ms_p99": loop["gap_ms_p99"]}
 
 
 def summary(values: list[float]) -> dict:
@@ -108,11 +108,12 @@ def main() -> int:
                 p.kill()
                 p.wait(10)
             stack.close()
-    print(f"\n{'condition':<34}{'p50 ms':>8}{'p99 ms':>8}{'max ms':>8}{'holds':>7}{'max gap ms':>12}")
+    print(f"\n{'condition':<34}{'p50 ms':>8}{'p99 ms':>8}{'max ms':>8}{'holds':>7}{'max gap ms':>12}"
+          f"{'in motion':>11}")
     for name, label in (("quiet", "quiet"), ("flood", f"flood {FLOOD_RATE}/s on 4 keys + stalled reader")):
         r = result[name]
         print(f"{label:<34}{r['p50_ms']:>8}{r['p99_ms']:>8}{r['max_ms']:>8}{r['watchdog_hold_frames']:>7}"
-              f"{r['max_command_gap_ms']:>12}")
+              f"{r['max_command_gap_ms']:>12}{r['motion_loop_gap_ms_max']:>11}")
     write_json(RESULTS_DIR / "estop.json", result)
     return 0
 

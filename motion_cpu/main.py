@@ -44,8 +44,10 @@ from motion_cpu.operator_keys import OperatorKeys
 
 log = logging.getLogger("hubot.motion")
 
-#: The command thread must get the interpreter quickly even while Zenoh callbacks run.
-SWITCH_INTERVAL_S = 0.001
+#: The command thread and the e-stop callback must get the interpreter quickly while a flood of
+#: Zenoh callbacks holds it: a waiting thread forces a switch after this long (Python's default 5 ms;
+#: 1 ms left the put -> callback p99 at 4-8 ms under a flood, 0.2 ms brings it to 3-4 ms).
+SWITCH_INTERVAL_S = 0.0002
 #: The command thread counts as stuck (the watchdog goes unfed) after this long without a cycle.
 WATCHDOG_STALL_S = 0.5
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import logging
 import threading
 import time
@@ -78,7 +79,11 @@ def load_or_die(args: argparse.Namespace, extra: list[str] | None = None) -> Con
 
 
 def run_process(name: str, cfg: Config, factory: AppFactory, banner: str = "") -> int:
-    """Install the signal handler, build the app inside an ExitStack, print ``hubot-NAME: up``, notify READY=1, run."""
+    """Install the signal handler, build the app inside an ExitStack, print ``hubot-NAME: up``, notify READY=1, run.
+
+    A full garbage-collector sweep holds the interpreter; over everything start-up built it took
+    12 ms in motion, long enough to delay an e-stop. Those objects are frozen out of later sweeps.
+    """
     stop = ShutdownSignal()
     with contextlib.ExitStack() as stack:
         try:
@@ -86,6 +91,7 @@ def run_process(name: str, cfg: Config, factory: AppFactory, banner: str = "") -
         except HubotError as err:
             _notifier.status(f"failed: {err}")
             die(err)
+        gc.freeze()  # start-up's objects (modules, config, models) leave the collector's sweeps: shorter pauses
         print(f"hubot-{name}: up{', ' + banner if banner else ''}", flush=True)
         _notifier.ready(f"up{', ' + banner if banner else ''}")
         app.run()

@@ -1,10 +1,13 @@
 """A whole test stack of real processes on its own loopback ports: CAN bridge, motion, sim."""
 from __future__ import annotations
 
+import bisect
+import gc
 import json
 import threading
 import time
 from pathlib import Path
+from typing import Callable
 
 import can
 
@@ -17,13 +20,21 @@ from helpers import Proc, free_port, stack_flags, wait_for
 
 
 class BusMonitor:
-    """A CAN client on the bridge recording every frame with its arrival time."""
+    """A CAN client on the bridge recording every frame with its arrival time.
+
+    The record grows by thousands of frames a second. Each batch is frozen out of the garbage
+    collector's sweeps: a full sweep over them held this process for ~100 ms, which read as a
+    gap in the bus's command stream.
+    """
+
+    #: Frames received between two ``gc.freeze()`` calls.
+    FREEZE_EVERY = 1000
 
     def __init__(self, url: str, token_file: str) -> None:
         from common.can.remote import TokenRemoteBus, read_token
         self.bus = TokenRemoteBus(url, read_token(token_file))  # the bridge's token
         self.frames: list[tuple[float, can.Message]] = []
-        self._lock = threading.Lock()
+        self._arrived = threading.Condition()  # guards ``frames``; notified on every frame
         self._stop = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
         self._t.start()
@@ -32,16 +43,50 @@ class BusMonitor:
         while not self._stop.is_set():
             m = self.bus.recv(0.05)
             if m is not None:
-                with self._lock:
+                with self._arrived:
                     self.frames.append((time.monotonic(), m))
+                    if len(self.frames) % self.FREEZE_EVERY == 0:
+                        gc.freeze()
+                    self._arrived.notify_all()
 
-    def snapshot(self) -> list[tuple[float, can.Message]]:
-        with self._lock:
-            return list(self.frames)
+    def snapshot(self, since_s: float = 0.0) -> list[tuple[float, can.Message]]:
+        """The frames received at or after ``since_s``; only those are copied, so polling stays cheap.
+
+        A poll that copied the whole record (thousands of frames a second) held the lock and the
+        interpreter long enough to delay this monitor's own receive thread by milliseconds.
+        """
+        with self._arrived:
+            return self.frames[self._index(since_s):]
+
+    def _index(self, since_s: float) -> int:
+        return bisect.bisect_left(self.frames, since_s, key=lambda f: f[0])
 
     def decoded(self, since_s: float = 0.0):
         """(time, frame) for every frame since ``since_s``; a frame that does not decode raises."""
-        return [(t, proto.decode(m)) for t, m in self.snapshot() if t >= since_s]
+        return [(t, proto.decode(m)) for t, m in self.snapshot(since_s)]
+
+    def wait_first(self, match: Callable[[float, proto.Frame], bool], since_s: float, timeout_s: float,
+                   what: str) -> float:
+        """The arrival time of the first frame since ``since_s`` that ``match(t, frame)`` accepts.
+
+        Waits on arrivals, not by polling: each frame is decoded and matched once, in order, so the
+        wait never holds up this monitor's receive thread. AssertionError naming ``what`` at the deadline.
+        """
+        deadline = time.monotonic() + timeout_s
+        with self._arrived:
+            i = self._index(since_s)
+        while True:
+            with self._arrived:
+                while i >= len(self.frames):
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        raise AssertionError(f"timed out after {timeout_s} s waiting for {what} on the bus")
+                    self._arrived.wait(left)
+                batch = self.frames[i:]
+            i += len(batch)
+            for t, m in batch:
+                if match(t, proto.decode(m)):
+                    return t
 
     def close(self):
         self._stop.set()
