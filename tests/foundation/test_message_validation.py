@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 import common.messages as messages
 from common.errors import MessageError
 from common.messages import CameraFrame, JsonMessage
-from common.messages._json import MAX_PAYLOAD_BYTES
+from common.messages._json import MAX_DEPTH, MAX_PAYLOAD_BYTES, loads
 
 
 def _discover() -> tuple[list[type], dict[str, typing.Callable]]:
@@ -98,6 +98,24 @@ def _nasty_texts() -> list[str]:
         '{"detail": ' + "[" * 40 + "]" * 40 + "}", '"\\ud800"', '{"stamp": 1.' + "0" * 100_000 + "}",
         "", "null", "[]", "3", '"text"', "\x00", "{" + " " * 10 + "}",
     ]
+
+
+@pytest.mark.parametrize("text, nests_too_deep", [
+    ("[" * MAX_DEPTH + "]" * MAX_DEPTH, False),
+    ("[" * (MAX_DEPTH + 1) + "]" * (MAX_DEPTH + 1), True),
+    ("[" * (MAX_DEPTH + 1), True),  # never closed: the parser would recurse on it
+    ('{"a": "' + "[" * 500 + '", "b": [1, [2]]}', False),  # brackets inside a string are text
+    ('{"a": "\\"' + "[" * 10 + '", "b": ' + "[" * (MAX_DEPTH) + "]" * MAX_DEPTH + "}", True),
+    ("[" + "[1], " * 500 + "[]]", False),  # wide, not deep
+    ("\u00e9" + "[" * (MAX_DEPTH + 1), True),
+])
+def test_nesting_is_refused_beyond_the_depth_limit_only(text, nests_too_deep):
+    try:
+        loads(text, "T")
+    except MessageError as err:
+        assert ("nests deeper" in str(err)) is nests_too_deep, str(err)
+    else:
+        assert not nests_too_deep
 
 
 def _assert_message_or_error(decoder, payload) -> None:
