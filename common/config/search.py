@@ -32,6 +32,13 @@ class SearchConfig:
     settle_s: float = 0.15
     #: The head counts as still when pan and tilt moved less than this over ``settle_s`` (rad).
     still_tolerance_rad: float = 0.004
+    #: A walking person: each new head target leads their direction by their angular speed (from the
+    #: sightings of the last second) times this (s; 0 = aim where they were): about one servo step,
+    #: the move, the settle and the confirming frames.
+    track_lead_s: float = 0.4
+    #: A walking person who left the image is followed this long where their speed takes them, a
+    #: head step at a time (s; 0 = the head waits where it looked last).
+    pursue_s: float = 2.0
     #: A sighting counts only after this many usable frames in a row whose centroids each lie within
     #: ``jump_px`` of the one before (one-frame phantoms and jumps of the human search are ignored).
     confirm_frames: int = 3
@@ -95,6 +102,8 @@ class SearchConfig:
         f.number(s, "smoothing", self.smoothing, lo=0.0, lo_open=True, hi=1.0)
         f.number(s, "settle_s", self.settle_s, lo=0.0, hi=5.0)
         f.number(s, "still_tolerance_rad", self.still_tolerance_rad, lo=0.0, lo_open=True, hi=0.5)
+        f.number(s, "track_lead_s", self.track_lead_s, lo=0.0, hi=5.0)
+        f.number(s, "pursue_s", self.pursue_s, lo=0.0, hi=60.0)
         f.number(s, "confirm_frames", self.confirm_frames, lo=1, hi=100, integer=True)
         f.number(s, "jump_px", self.jump_px, lo=0.0, lo_open=True, hi=10000.0)
         f.number(s, "stale_s", self.stale_s, lo=0.1, hi=3600.0)

@@ -9,7 +9,10 @@ pose and sensing's differential extraction is blind then. A sighting counts afte
 ``confirm_frames`` consistent frames, so one-frame phantoms do not move the head, and a box
 unchanged for ``stale_s`` (a left-over of sensing's memory) is no person; nor, for
 ``stale_memory_s``, is a frozen box of about its size in its direction when the head comes back
-to it (the sweep found the same left-over again and again). Signs (URDF):
+to it (the sweep found the same left-over again and again). A walking person is led: each target
+adds their angular speed (the directions of the last second's sightings) times ``track_lead_s``;
+and once they have left the image, the head follows where that speed takes them for
+``pursue_s``, a step at a time, still between steps so that sensing can see. Signs (URDF):
 pan + turns the camera to the robot's left, tilt + looks down; image u grows right, v down.
 """
 from __future__ import annotations
@@ -28,6 +31,14 @@ PAN, TILT = BY_NAME["head_pan"], BY_NAME["head_tilt"]
 HISTORY_S = 3.0
 #: ``centred`` needs a usable sighting at most this old (s): a person who left the view is not centred.
 SEEN_RECENTLY_S = 0.5
+#: The person's angular speed is taken over the sightings of this last stretch (s) ...
+SPEED_WINDOW_S = 1.0
+#: ... spanning at least this long (s);
+SPEED_MIN_SPAN_S = 0.2
+#: slower than this is standing (rad/s: noise, a gesture's sway), faster is capped at the second figure.
+SPEED_WALKING_RAD_S, SPEED_CAP_RAD_S = 0.1, 1.5
+#: A pursuit step is taken when the person has been out of sight this long since the head last aimed (s).
+PURSUE_STEP_S = 0.8
 #: A box is the remembered artefact's when its direction is this close (rad, pan and tilt) ...
 STALE_NEAR_RAD = 0.08
 #: ... and its width and height are within this share of the artefact's.
@@ -57,11 +68,15 @@ class HeadServo:
         self._box: tuple[list[float], float] | None = None  # (box, since when it has not changed)
         #: Artefacts seen: (pan, tilt) of their direction, their box's (w, h), remembered until (s).
         self._artefacts: list[tuple[float, float, float, float, float]] = []
+        #: The person's direction (pan, tilt of the head looking at them) at each used sighting's time.
+        self._sightings: deque[tuple[float, float, float]] = deque()
+        self._aimed_s = -math.inf  # when the head was last given a target toward the person
         self.used = 0
         self.stale = 0
         self.unconfirmed = 0
         self.skipped_moving = 0
         self.retargets = 0
+        self.pursuit_steps = 0
 
     # --- pose history ---
     def note_pose(self, now_s: float) -> tuple[float, float] | None:
@@ -133,6 +148,7 @@ class HeadServo:
             self._centred_since_s = None
             self._ignore_before_s = now_s + hold_off_s
             self._previous_px, self._streak = None, 0
+            self._sightings.clear()
 
     def update(self, obs: HumanObservation, now_s: float) -> None:
         """One observation, arriving at ``now_s``: maybe a new head target."""
@@ -177,6 +193,7 @@ class HeadServo:
             self._error = (su - au, sv - av)
             self._last_seen_s = now_s
             self.used += 1
+            self._note_sighting(taken_s, self.pixel_to_pose(u, v, *pose))
             if max(abs(self._error[0]), abs(self._error[1])) <= self.cfg.centred_px:
                 if self._centred_since_s is None:
                     self._centred_since_s = now_s
@@ -188,14 +205,58 @@ class HeadServo:
             want_pan, want_tilt = self.pixel_to_pose(su + (self.width_px / 2.0 - au),
                                                      sv + (self.height_px / 2.0 - av), *pose)
             g = self.cfg.gain
-            self._target = (PAN.clamp(pose[0] + g * (want_pan - pose[0])),
+            lead = self._walking_speed() * self.cfg.track_lead_s
+            self._target = (PAN.clamp(pose[0] + g * (want_pan - pose[0]) + lead),
                             TILT.clamp(pose[1] + g * (want_tilt - pose[1])))
+            self._aimed_s = now_s
             self.retargets += 1
             # The head will move: the smoothed centroid belongs to the old view, and frames taken
             # before now are of that view too (they would only repeat this target).
             self._smoothed = None
             self._ignore_before_s = now_s
             self._previous_px, self._streak = None, 0
+
+    def _note_sighting(self, taken_s: float, direction: tuple[float, float]) -> None:
+        self._sightings.append((taken_s, *direction))
+        while self._sightings and self._sightings[0][0] < taken_s - SPEED_WINDOW_S:
+            self._sightings.popleft()
+
+    def _walking_speed(self) -> float:
+        """The person's pan speed over the last second's sightings (rad/s, + to the left); 0 if standing."""
+        if len(self._sightings) < 2 or self._sightings[-1][0] - self._sightings[0][0] < SPEED_MIN_SPAN_S:
+            return 0.0
+        t = [s[0] for s in self._sightings]
+        pan = [s[1] for s in self._sightings]
+        tm, pm = sum(t) / len(t), sum(pan) / len(pan)
+        speed = sum((a - tm) * (b - pm) for a, b in zip(t, pan)) / sum((a - tm) ** 2 for a in t)  # least squares
+        return 0.0 if abs(speed) < SPEED_WALKING_RAD_S else max(-SPEED_CAP_RAD_S, min(SPEED_CAP_RAD_S, speed))
+
+    def pursue(self, now_s: float) -> bool:
+        """A walking person out of sight: aim where their speed has taken them (one step); True if it aimed.
+
+        A step is taken once they have been unseen for ``PURSUE_STEP_S`` since the head last aimed (and
+        no sighting is being confirmed), only for ``pursue_s`` after the last sighting; the head is
+        still between steps, so that sensing sees and the servo can use the frames.
+        """
+        with self._lock:
+            if (self.cfg.pursue_s <= 0 or self._last_seen_s is None or not self._sightings
+                    or now_s - self._last_seen_s > self.cfg.pursue_s
+                    or now_s - max(self._last_seen_s, self._aimed_s) < PURSUE_STEP_S
+                    or self._streak > 0):  # a sighting is being confirmed: look on
+                return False
+            speed = self._walking_speed()
+            if speed == 0.0:
+                return False
+            seen_s, pan, _ = self._sightings[-1]
+            want = PAN.clamp(pan + speed * (now_s - seen_s + self.cfg.track_lead_s))
+            if self._target is not None and abs(want - self._target[0]) < 1e-3:
+                return False  # at the pan limit already
+            self._target = (want, self._target[1] if self._target is not None else 0.0)
+            self._aimed_s = now_s
+            self._ignore_before_s = now_s
+            self._smoothed, self._previous_px, self._streak = None, None, 0
+            self.pursuit_steps += 1
+            return True
 
     def _is_stale(self, obs: HumanObservation, now_s: float) -> bool:
         """True when the detected box has stood unchanged (within 0.5 px) for ``stale_s``."""
@@ -279,4 +340,4 @@ class HeadServo:
                 "target_rad": None if self.target is None else [round(x, 4) for x in self.target],
                 "used": self.used, "skipped_moving": self.skipped_moving, "unconfirmed": self.unconfirmed, "stale": self.stale,
                 "artefacts": len(self._artefacts),
-                "retargets": self.retargets}
+                "retargets": self.retargets, "pursuit_steps": self.pursuit_steps}

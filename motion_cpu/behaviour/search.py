@@ -157,6 +157,7 @@ class SearchBehaviour:
         if self._beyond_reach(now_s):
             self._start_turn(now_s, math.copysign(self.cfg.reach_turn_rad, self._measured_pan()), reach=True)
             return None
+        self.servo.pursue(now_s)  # a walking person out of sight: the head follows where they went
         if self.servo.centred(now_s):
             du, dv = self.servo.error_px or (0.0, 0.0)
             if not self._centred_said:

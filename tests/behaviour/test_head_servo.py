@@ -86,6 +86,41 @@ def test_a_slowly_walking_person_stays_near_the_centre():
     assert abs(world.pose["head_pan"] - (-0.6 + 0.12 * world.t_s)) < 0.1
 
 
+def _walk_past(speed_rad_s: float, **changes) -> tuple[HeadServo, HeadWorld, float]:
+    """A person walking from bearing -0.9 to +0.9 at ``speed_rad_s`` with the search's ticks (pursuit);
+    the servo, the world and the longest time the person went unseen while walking."""
+    world = HeadWorld(person=lambda t: bearing_point(min(0.9, -0.9 + speed_rad_s * max(0.0, t - 1.0)), 0.0))
+    servo = make(world, **changes)
+    world.pose["head_pan"] = -0.9
+    servo.aim(-0.9, 0.0)
+    unseen = [0.0]
+
+    def tick(t):
+        servo.pursue(t)
+        if t > 1.5:
+            unseen[0] = max(unseen[0], servo.lost_for_s(t))
+    world.run(1.0 + 1.8 / speed_rad_s + 4.0, lambda obs: servo.update(obs, world.t_s), tick=tick)
+    return servo, world, unseen[0]
+
+
+def test_a_person_walking_across_is_led_and_kept_in_view():
+    """0.6 rad/s (1 m/s at 1.6 m): aiming where they were, each step lands behind them and they walk
+    out of the image; led by their speed they stay in view, and end centred where they stopped."""
+    servo, world, unseen = _walk_past(0.6)
+    assert unseen < 1.5 < servo.cfg.lost_timeout_s
+    assert servo.centred(world.t_s) and abs(world.pose["head_pan"] - 0.9) < 0.05
+    servo, world, unseen = _walk_past(0.6, track_lead_s=0.0, pursue_s=0.0)
+    assert unseen > servo.cfg.lost_timeout_s and abs(world.pose["head_pan"] - 0.9) > 0.5
+
+
+def test_a_person_who_walked_out_of_view_is_followed_where_they_went():
+    """Too fast to keep in view (0.9 rad/s): the head steps after them and finds them where they stopped."""
+    servo, world, _ = _walk_past(0.9)
+    assert servo.pursuit_steps >= 1 and abs(world.pose["head_pan"] - 0.9) < 0.05
+    servo, world, _ = _walk_past(0.9, pursue_s=0.0)
+    assert servo.pursuit_steps == 0 and abs(world.pose["head_pan"] - 0.9) > 0.5
+
+
 def test_frames_while_the_head_moves_are_not_used():
     world = HeadWorld(person=lambda t: bearing_point(0.4, 0.0), blind_while_moving=False)
     servo = make(world)
