@@ -39,6 +39,9 @@ SPEED_MIN_SPAN_S = 0.2
 SPEED_WALKING_RAD_S, SPEED_CAP_RAD_S = 0.1, 1.5
 #: A pursuit step is taken when the person has been out of sight this long since the head last aimed (s).
 PURSUE_STEP_S = 0.8
+#: Pursued only if last seen this close to the image's edge they walked toward (share of the width):
+#: someone who vanished mid-image stopped (a still person fades from the human search) or was hidden.
+PURSUE_EDGE_SHARE = 0.25
 #: A box is the remembered artefact's when its direction is this close (rad, pan and tilt) ...
 STALE_NEAR_RAD = 0.08
 #: ... and its width and height are within this share of the artefact's.
@@ -71,6 +74,7 @@ class HeadServo:
         #: The person's direction (pan, tilt of the head looking at them) at each used sighting's time.
         self._sightings: deque[tuple[float, float, float]] = deque()
         self._aimed_s = -math.inf  # when the head was last given a target toward the person
+        self._last_u_px: float | None = None  # the last used sighting's centroid column
         self.used = 0
         self.stale = 0
         self.unconfirmed = 0
@@ -193,6 +197,7 @@ class HeadServo:
             self._error = (su - au, sv - av)
             self._last_seen_s = now_s
             self.used += 1
+            self._last_u_px = u
             self._note_sighting(taken_s, self.pixel_to_pose(u, v, *pose))
             if max(abs(self._error[0]), abs(self._error[1])) <= self.cfg.centred_px:
                 if self._centred_since_s is None:
@@ -234,9 +239,10 @@ class HeadServo:
     def pursue(self, now_s: float) -> bool:
         """A walking person out of sight: aim where their speed has taken them (one step); True if it aimed.
 
-        A step is taken once they have been unseen for ``PURSUE_STEP_S`` since the head last aimed (and
-        no sighting is being confirmed), only for ``pursue_s`` after the last sighting; the head is
-        still between steps, so that sensing sees and the servo can use the frames.
+        Only someone last seen near the image's edge they walked toward (``PURSUE_EDGE_SHARE``) left
+        the image. A step is taken once they have been unseen for ``PURSUE_STEP_S`` since the head
+        last aimed (and no sighting is being confirmed), only for ``pursue_s`` after the last
+        sighting; the head is still between steps, so that sensing sees and the servo can use the frames.
         """
         with self._lock:
             if (self.cfg.pursue_s <= 0 or self._last_seen_s is None or not self._sightings
@@ -245,7 +251,9 @@ class HeadServo:
                     or self._streak > 0):  # a sighting is being confirmed: look on
                 return False
             speed = self._walking_speed()
-            if speed == 0.0:
+            edge_px = PURSUE_EDGE_SHARE * self.width_px  # pan + (left) is toward u = 0
+            if speed == 0.0 or self._last_u_px is None or \
+                    (self._last_u_px > edge_px if speed > 0 else self._last_u_px < self.width_px - edge_px):
                 return False
             seen_s, pan, _ = self._sightings[-1]
             want = PAN.clamp(pan + speed * (now_s - seen_s + self.cfg.track_lead_s))

@@ -121,6 +121,20 @@ def test_a_person_who_walked_out_of_view_is_followed_where_they_went():
     assert servo.pursuit_steps == 0 and abs(world.pose["head_pan"] - 0.9) > 0.5
 
 
+def test_a_walking_person_who_vanishes_mid_image_is_not_pursued():
+    """They stopped (a still person fades from the human search) or were hidden: the head stays."""
+    def person(t):
+        az = -0.9 + 0.25 * max(0.0, t - 1.0)  # walking, kept near the image centre
+        return bearing_point(az, 0.0) if az < 0.0 else None
+    world = HeadWorld(person=person)
+    servo = make(world)
+    world.pose["head_pan"] = -0.9
+    servo.aim(-0.9, 0.0)
+    world.run(9.0, lambda obs: servo.update(obs, world.t_s), tick=servo.pursue)
+    assert servo.used > 5 and servo.pursuit_steps == 0
+    assert abs(world.pose["head_pan"]) < 0.15
+
+
 def test_frames_while_the_head_moves_are_not_used():
     world = HeadWorld(person=lambda t: bearing_point(0.4, 0.0), blind_while_moving=False)
     servo = make(world)
