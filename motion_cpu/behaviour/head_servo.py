@@ -303,9 +303,10 @@ class HeadServo:
                    for pan, tilt, aw, ah, _ in self._artefacts)
 
     def forget_artefacts(self) -> None:
-        """The base turned: remembered directions no longer point where they did."""
+        """The base turned: remembered directions (artefacts', the walking person's) no longer point where they did."""
         with self._lock:
             self._artefacts.clear()
+            self._sightings.clear()
 
     def request(self, now_s: float) -> dict[str, float]:
         """The head channel's wanted pose (for the arbiter); records the measured pose on the way."""

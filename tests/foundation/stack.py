@@ -87,6 +87,8 @@ class BusMonitor:
             for t, m in batch:
                 if match(t, proto.decode(m)):
                     return t
+            if time.monotonic() > deadline:  # frames keep coming, none of them the one
+                raise AssertionError(f"timed out after {timeout_s} s waiting for {what} on the bus")
 
     def close(self):
         self._stop.set()
