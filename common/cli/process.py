@@ -94,7 +94,10 @@ def run_process(name: str, cfg: Config, factory: AppFactory, banner: str = "") -
         gc.freeze()  # start-up's objects (modules, config, models) leave the collector's sweeps: shorter pauses
         print(f"hubot-{name}: up{', ' + banner if banner else ''}", flush=True)
         _notifier.ready(f"up{', ' + banner if banner else ''}")
-        app.run()
+        try:
+            app.run()
+        finally:
+            gc.unfreeze()  # collectable again for the shutdown (native bindings report what is never freed)
         _notifier.stopping()
     logging.getLogger(f"hubot.{name}").info("stopped")
     return 0

@@ -94,6 +94,7 @@ class BusMonitor:
         self._stop.set()
         self._t.join(2)
         self.bus.shutdown()
+        gc.unfreeze()  # the record, and whatever else the freezes caught, can be collected again
 
 
 class Stack:
