@@ -77,17 +77,14 @@ class BusMonitor:
             i = self._index(since_s)
         while True:
             with self._arrived:
-                while i >= len(self.frames):
-                    left = deadline - time.monotonic()
-                    if left <= 0:
-                        raise AssertionError(f"timed out after {timeout_s} s waiting for {what} on the bus")
-                    self._arrived.wait(left)
+                while i >= len(self.frames) and time.monotonic() < deadline:
+                    self._arrived.wait(deadline - time.monotonic())
                 batch = self.frames[i:]
             i += len(batch)
             for t, m in batch:
                 if match(t, proto.decode(m)):
                     return t
-            if time.monotonic() > deadline:  # frames keep coming, none of them the one
+            if time.monotonic() >= deadline:  # nothing came, or nothing that matched
                 raise AssertionError(f"timed out after {timeout_s} s waiting for {what} on the bus")
 
     def close(self):
