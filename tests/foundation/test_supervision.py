@@ -109,7 +109,8 @@ def test_a_hung_child_is_killed_and_restarted(tmp_path):
         os.kill(pid, signal.SIGSTOP)
         wait_for(lambda: w.said("a hung: no heartbeat for"), 20, "the hang to be seen")
         wait_for(lambda: a.pid != pid and a.state == "running", 20, "the restart")
-        assert a.notify.beats > 0
+        # READY=1 makes it "running"; its first heartbeat follows from its loop, a moment later.
+        wait_for(lambda: a.notify.beats > 0, 20, "the restarted child's heartbeat")
     finally:
         w.close()
 
