@@ -1,7 +1,8 @@
 """Benchmark: reproduction fidelity of every library gesture (and CSV gestures), both arms, before and after.
 
 Run ``python -m bench.bench_fidelity [GESTURE.csv ...]`` (or ``--quick``; ``--stack`` runs every
-library gesture through the real processes instead and prints the report's Figs. 9-10 figures,
+library gesture through the real processes instead: imitation on the right arm, on the left arm,
+and answers on the other arm; it prints the reports' Figs. 9-10 figures,
 ``bench/results/fidelity_stack.json``). For each gesture and
 arm: the glove path as the camera sees it -> SSGA-2 targets -> plan -> the clip the player
 plays (configuration i at times_s[i], linear in joint space between them) sampled at 100 Hz
@@ -99,39 +100,56 @@ def gestures(csv_paths: list[str], quick: bool) -> list[tuple[str, np.ndarray]]:
     return out
 
 
-def stack(gesture_names: list[str], duration_s: float, seed: int) -> dict:
+#: The stack runs: (label, demo mode, its own knowledge base, extra settings). Imitation on each arm
+#: reproduces the very gesture it was shown; the answers replay the right arm's learned motions
+#: mirrored onto the left arm, against a later repetition of the gesture.
+STACK_RUNS = (
+    ("imitation", "imitation", "right", ["--set", "motion.imitation_arm=right"]),
+    ("imitation", "imitation", "left", ["--set", "motion.imitation_arm=left"]),
+    ("interaction", "interaction", "right", ["--set", "behaviour.answer_policy=other_arm"]),
+)
+
+
+def stack(gesture_names: list[str], duration_s: float, seed: int, keep: Path | None = None) -> dict:
     """Every gesture through the real stack: ``hubot demo`` (CAN bridge, motion, sim, sensing) in imitation
-    (the right arm reproduces what it learns), then in interaction on the same knowledge base with every
-    answer on the other arm (the left hand, mirrored back); each report's Figs. 9-10 figures."""
+    on the right arm and on the left (each reproduces what it learns), then in interaction on the right
+    arm's knowledge base with every answer on the other arm (the left hand, mirrored back); each report's
+    Figs. 9-10 figures. With ``keep`` the demos' reports, recordings and knowledge bases are left there."""
     import json
     import subprocess
     import tempfile
 
     rows = []
-    with tempfile.TemporaryDirectory(prefix="hubot-fidelity-") as tmp:
-        for mode, extra in (("imitation", []), ("interaction", ["--set", "behaviour.answer_policy=other_arm"])):
-            out = Path(tmp) / mode
-            cmd = [sys.executable, "-m", "hubot.cli", "demo", "--plain", "--no-record", "--mode", mode,
-                   "--gestures", ",".join(gesture_names), "--seed", str(seed), "--duration-s", str(duration_s),
-                   "--set", f"motion.data_dir={tmp}/data", "--out", str(out), *extra]
+    with tempfile.TemporaryDirectory(prefix="hubot-fidelity-") as scratch:
+        tmp = Path(keep) if keep is not None else Path(scratch)
+        for label, mode, kb_arm, extra in STACK_RUNS:
+            out = tmp / f"{label}-{kb_arm}" if label == "imitation" else tmp / label
+            cmd = [sys.executable, "-m", "hubot.cli", "demo", "--plain", *([] if keep else ["--no-record"]),
+                   "--mode", mode, "--gestures", ",".join(gesture_names), "--seed", str(seed),
+                   "--duration-s", str(duration_s), "--set", f"motion.data_dir={tmp / ('data-' + kb_arm)}",
+                   "--out", str(out), *extra]
             print(f"  {' '.join(cmd[2:])}", file=sys.stderr, flush=True)
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s + 180)
             if proc.returncode != 0:
                 raise SystemExit(f"hubot demo --mode {mode} failed ({proc.returncode}):\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
             summary = json.loads((out / "summary.json").read_text())
-            rows += [dict(r, mode=mode) for r in summary.get("fidelity", [])]
+            rows += [dict(r, mode=label) for r in summary.get("fidelity", [])]
     print("Fidelity through the stack (sim truth: the robot's hand against the person's glove, Figs. 9-10)")
     print(f"{'mode':<12} {'gesture':<13} {'hand':<32} {'disp':>6} {'timing':>6} {'dir':>3}")
     for r in rows:
         print(f"{r['mode']:<12} {r['gesture'] or '?':<13} {r.get('hand', '?'):<32} {r['disparity']:>6.3f} "
               f"{r['timing_error']:>6.1%} {'yes' if r['direction_kept'] else 'NO':>3}")
-    summary = {"rows": len(rows),
-               "disparity_max": max((r["disparity"] for r in rows), default=None),
-               "timing_error_max": max((r["timing_error"] for r in rows), default=None),
-               "direction_kept_all": all(r["direction_kept"] for r in rows),
-               "gestures_measured": sorted({(r["gesture"], r["mode"]) for r in rows if r["gesture"]})}
-    print(f"worst disparity {summary['disparity_max']}, worst timing error {summary['timing_error_max']}, "
-          f"direction kept everywhere: {summary['direction_kept_all']}, {summary['rows']} reproductions")
+    summary = {}
+    for label in dict.fromkeys(r[0] for r in STACK_RUNS):
+        mine = [r for r in rows if r["mode"] == label]
+        summary[label] = {"rows": len(mine),
+                          "disparity_max": max((r["disparity"] for r in mine), default=None),
+                          "timing_error_max": max((r["timing_error"] for r in mine), default=None),
+                          "direction_kept_all": all(r["direction_kept"] for r in mine),
+                          "gestures_measured": sorted({(r["gesture"], r.get("hand", "?")) for r in mine if r["gesture"]})}
+        print(f"{label}: worst disparity {summary[label]['disparity_max']}, worst timing error "
+              f"{summary[label]['timing_error_max']}, direction kept everywhere: {summary[label]['direction_kept_all']}, "
+              f"{len(mine)} reproductions")
     return {"python": platform.python_version(), "rows": rows, "summary": summary}
 
 
@@ -142,13 +160,21 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--quick", action="store_true", help="3 gestures, even speed only")
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--stack", action="store_true",
-                    help="through the real processes instead (hubot demo in imitation, then interaction); library "
-                         "gestures only")
+                    help="through the real processes instead (hubot demo in imitation on each arm, then answers on "
+                         "the other arm); library gestures only")
     ap.add_argument("--seed", type=int, default=0, help="--stack: the sim's seed")
+    ap.add_argument("--gestures", default=",".join(GESTURE_NAMES), help="--stack: library gestures, comma-separated")
+    ap.add_argument("--keep", type=Path, help="--stack: keep the demos' reports, recordings and knowledge base here")
     args = ap.parse_args(argv)
     if args.stack:
-        names = list(GESTURE_NAMES[:3] if args.quick else GESTURE_NAMES)
-        out = stack(names, 40.0 + 9.0 * len(names), args.seed)
+        names = [n for n in args.gestures.split(",") if n]
+        unknown = sorted(set(names) - set(GESTURE_NAMES))
+        if unknown or not names:
+            ap.error(f"--gestures: {', '.join(unknown) or 'none given'} not in the library ({', '.join(GESTURE_NAMES)})")
+        names = names[:3] if args.quick else names
+        if args.keep:
+            args.keep.mkdir(parents=True, exist_ok=True)
+        out = stack(names, 40.0 + 9.0 * len(names), args.seed, args.keep)
         write_json(args.out.with_name("fidelity_stack.json") if args.out == RESULTS else args.out, out)
         return out
     rows = []

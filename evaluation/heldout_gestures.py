@@ -76,3 +76,37 @@ HELDOUT2_SHAPES: dict[str, Shape] = {
     "E": (strokes([(0.6, 1.0), (-0.6, 1.0), (-0.6, 0.0), (0.4, 0.0), (-0.6, 0.0), (-0.6, -1.0), (0.6, -1.0)]), False),
     "q": (strokes(arc(0, 0.3, 0.5, 0.6, 0, 360, 28), [(0.5, -1.0), (0.8, -0.7)]), False),
 }
+
+
+def _sine(periods: float = 2.0, n: int = 48) -> np.ndarray:
+    x = np.linspace(-0.9, 0.9, n)
+    return np.stack([x, 0.5 * np.sin(np.pi * periods * (x + 0.9) / 1.8)], axis=-1)
+
+
+def _loops(count: int = 3, n_per: int = 20) -> np.ndarray:
+    """Cursive ``e e e``: a baseline running right with a counter-clockwise loop at each step."""
+    parts = []
+    for k in range(count):
+        cx = -0.6 + 0.6 * k
+        parts.append(arc(cx, 0.15, 0.3, 0.45, 200, 560, n_per))
+    return strokes(*parts)
+
+
+#: A third held-out set, drawn up at the stop after the second was measured and before the encoding changed
+#: again: none of these is in the library, the development set or the first two held-out sets.
+HELDOUT3_SHAPES: dict[str, Shape] = {
+    "F": (strokes([(0.6, 1.0), (-0.5, 1.0), (-0.5, -1.0), (-0.5, 0.1), (0.3, 0.1)]), False),
+    "H": (strokes([(-0.6, 1.0), (-0.6, -1.0), (-0.6, 0.0), (0.6, 0.0), (0.6, 1.0), (0.6, -1.0)]), False),
+    "plus": (strokes([(0.0, 1.0), (0.0, -1.0), (-0.8, 0.0), (0.8, 0.0)]), False),
+    "caret": (strokes([(-0.8, -0.6), (0.0, 0.8), (0.8, -0.6)]), False),
+    "greater": (strokes([(-0.7, 0.9), (0.7, 0.0), (-0.7, -0.9)]), False),
+    "less": (strokes([(0.7, 0.9), (-0.7, 0.0), (0.7, -0.9)]), False),
+    "house": (np.array([(-0.7, -1.0), (-0.7, 0.2), (0.0, 1.0), (0.7, 0.2), (0.7, -1.0)]), True),
+    "frown": (arc(0, -0.6, 0.9, 1.2, 180, 0, 24), False),
+    "sine": (_sine(), False),
+    "loops": (_loops(), False),
+    "m": (strokes([(-0.8, 0.6), (-0.8, -0.8), (-0.8, 0.1)], arc(-0.4, 0.1, 0.4, 0.5, 180, 0, 12),
+                  [(0.0, -0.8), (0.0, 0.1)], arc(0.4, 0.1, 0.4, 0.5, 180, 0, 12), [(0.8, -0.8)]), False),
+    "r": (strokes([(-0.4, 0.6), (-0.4, -1.0), (-0.4, 0.1)], arc(0.1, 0.1, 0.5, 0.5, 180, 45, 10)), False),
+}
+

@@ -22,23 +22,29 @@ HeadPath = Callable[[float], tuple[float, float]]
 class _Props:
     """The optional moving props of a sequence, placed for each (sub-)frame time."""
 
-    def __init__(self, client: int, blue_object: bool, passer: bool) -> None:
+    def __init__(self, client: int, blue_object: bool, passer: bool, blue_touching: bool = False) -> None:
         self.client = client
+        self.touching = blue_touching
         self.blue = room.body(client, p.GEOM_SPHERE, (room.BLUE_OBJECT_RADIUS_M,), (0, 0, -5),
-                              room.BLUE_OBJECT_RGBA) if blue_object else None
+                              room.BLUE_OBJECT_RGBA) if blue_object or blue_touching else None
         self.passer = room.body(client, p.GEOM_BOX, room.PASSER_HALF_M, (0, 0, -5),
                                 room.PASSER_RGBA) if passer else None
+        self._blue_at = (0.0, 0.0, -5.0)
 
-    def place(self, t_s: float) -> None:
-        for body, where in ((self.blue, room.blue_object_position), (self.passer, room.passer_position)):
-            if body is not None:
-                p.resetBasePositionAndOrientation(body, list(where(t_s)), [0, 0, 0, 1], physicsClientId=self.client)
+    def place(self, t_s: float, world: World) -> None:
+        if self.blue is not None:
+            self._blue_at = (room.blue_touching_position(world.person.glove_world, t_s)
+                             if self.touching and world.person is not None else room.blue_object_position(t_s))
+            p.resetBasePositionAndOrientation(self.blue, list(self._blue_at), [0, 0, 0, 1], physicsClientId=self.client)
+        if self.passer is not None:
+            p.resetBasePositionAndOrientation(self.passer, list(room.passer_position(t_s)), [0, 0, 0, 1],
+                                              physicsClientId=self.client)
 
     def blue_truth(self, world: World, t_s: float) -> dict[str, Any] | None:
         """Where the blue object shows in the image (u, v, radius_px, in_view), for scoring false gloves."""
         if self.blue is None:
             return None
-        uv, depth = world.camera.project(np.array([room.blue_object_position(t_s)]))
+        uv, depth = world.camera.project(np.array([self._blue_at]))
         u, v, d = float(uv[0, 0]), float(uv[0, 1]), float(depth[0])
         r = world.camera.focal_px * room.BLUE_OBJECT_RADIUS_M / max(d, 1e-3)
         inside = d > 0 and -r <= u < world.camera.width + r and -r <= v < world.camera.height + r
@@ -58,12 +64,14 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
                     occlude: Callable[[int], bool] | None = None,
                     brightness: Callable[[int], float] | None = None,
                     blue_object: bool = False, passer: bool = False, blur_subframes: int = 1,
+                    blue_touching: bool = False,
                     head: HeadPath | None = None,
                     **overrides: Any) -> Iterator[tuple[int, np.ndarray, dict[str, Any]]]:
     """Yield (frame, image, truth) at the camera rate; ``occlude(i)``/``brightness(i)`` vary the scene per frame.
 
     ``blue_object``: a glove-sized blue ball moving through the view (truth["blue_object"]);
-    ``passer``: a grey bar crossing in front of the glove; ``blur_subframes`` > 1: each image is
+    ``blue_touching``: that ball held beside the glove, touching it and merging with it in the
+    image at times; ``passer``: a grey bar crossing in front of the glove; ``blur_subframes`` > 1: each image is
     the mean of that many renders spread over one frame period, centred on the frame time (the
     truth is at the frame time); ``head(t_s) -> (pan, tilt)`` rad moves the head camera.
     ``overrides`` replace SimConfig fields (e.g. ``distractor=True``, ``camera_width=320``).
@@ -75,7 +83,7 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
     client = p.connect(p.DIRECT)
     try:
         world = World(client, SimRobot(client), cfg)
-        props = _Props(client, blue_object, passer)
+        props = _Props(client, blue_object, passer, blue_touching)
         period_s = 1.0 / cfg.camera_rate_hz
         offsets = (np.arange(blur_subframes) - (blur_subframes - 1) / 2) * period_s / blur_subframes
         centre = int(np.argmin(np.abs(offsets)))
@@ -88,7 +96,7 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
             acc, truth = None, None
             for k, dt in enumerate(offsets):
                 world.step(t_s + dt)
-                props.place(t_s + dt)
+                props.place(t_s + dt, world)
                 _set_head(world, head, t_s + dt)
                 image, sub_truth = world.render()
                 if k == centre:

@@ -86,6 +86,16 @@ def blue_object_position(t_s: float) -> tuple[float, float, float]:
     return (1.05, y, float(z))
 
 
+def blue_touching_position(glove_m: np.ndarray, t_s: float) -> tuple[float, float, float]:
+    """The ball beside the glove, a little behind it: apart, touching, half hidden behind it and back, every 2.3 s.
+
+    Its centre swings sideways 0.35-1.65 glove-plus-ball radii from the glove's, so the two blobs
+    merge in the image for part of each swing (the paper's template has to find the glove in one blob).
+    """
+    reach = (0.05 + BLUE_OBJECT_RADIUS_M) * (1.0 + 0.65 * np.sin(2 * np.pi * t_s / 2.3))
+    return (float(glove_m[0]) + 0.06, float(glove_m[1]) + reach, float(glove_m[2]) - 0.02)
+
+
 def passer_position(t_s: float) -> tuple[float, float, float]:
     """A bar sweeping sideways 0.65 m from the camera, crossing the glove's line of sight every ~1.7 s."""
     return (0.65, 0.05 + 0.32 * triangle(t_s, 3.4), 0.95)

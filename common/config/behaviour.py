@@ -29,6 +29,10 @@ class BehaviourConfig:
     phase_offset_fraction: float = 0.5
     #: Seed of the random answer policy (and of the motion picked for a combination).
     seed: int = 0
+    #: An answer is played at the tempo of the gesture it answers: the learned motion's times are
+    #: stretched by (this gesture's duration / the learned one's), within 1/x .. x of the learned
+    #: tempo (1.0 = always at the learned tempo). Faster than the limits allow, the player slows it.
+    answer_tempo_range: float = 1.5
 
     def __post_init__(self) -> None:
         s = "behaviour"
@@ -39,3 +43,4 @@ class BehaviourConfig:
         f.choice(s, "answer_policy", self.answer_policy, ANSWER_POLICIES)
         f.number(s, "phase_offset_fraction", self.phase_offset_fraction, lo=0.0, hi=1.0)
         f.number(s, "seed", self.seed, lo=0, integer=True)
+        f.number(s, "answer_tempo_range", self.answer_tempo_range, lo=1.0, hi=10.0)

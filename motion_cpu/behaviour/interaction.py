@@ -24,6 +24,14 @@ from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.reproduction import ReproductionPolicy
 from motion_cpu.behaviour.segmentation import Gesture
 
+def at_tempo(times_s: np.ndarray | None, duration_s: float, tempo_range: float) -> np.ndarray | None:
+    """A learned motion's times stretched to a gesture of ``duration_s``, within 1/range .. range of the learned tempo."""
+    if times_s is None or len(times_s) < 2 or times_s[-1] <= 0.0 or duration_s <= 0.0:
+        return times_s
+    stretch = float(np.clip(duration_s / times_s[-1], 1.0 / tempo_range, tempo_range))
+    return np.asarray(times_s, dtype=float) * stretch
+
+
 class InteractionBehaviour(FacingBehaviour):
     """Recognises gestures and answers known ones; suggests imitation for a novel one."""
 
@@ -75,7 +83,8 @@ class InteractionBehaviour(FacingBehaviour):
                                     f"novel gesture (nearest node {match.node}, quantisation error {qe})",
                                     payload=gesture))
             return
-        clip = Clip.of(motion.arm, motion.trajectory_rad, getattr(motion, "times_s", None), gesture.duration_s)
+        times_s = at_tempo(getattr(motion, "times_s", None), gesture.duration_s, self.cfg.answer_tempo_range)
+        clip = Clip.of(motion.arm, motion.trajectory_rad, times_s, gesture.duration_s)
         answer, clips = self.policy.clips(self.policy.choose(match.node), match.node, clip)
         self.ctx.emit("recognised", node=match.node, quantisation_error=qe, arm=motion.arm, answer=answer)
         if not alive():

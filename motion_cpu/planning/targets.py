@@ -87,11 +87,11 @@ def _douglas_peucker(path: np.ndarray, tolerance: float) -> list[int]:
             continue
         seg = path[b] - path[a]
         rel = path[a + 1:b] - path[a]
-        length = np.linalg.norm(seg)
-        if length > 0:
-            dist = np.abs(seg[0] * rel[:, 1] - seg[1] * rel[:, 0]) / length
-        else:
-            dist = np.linalg.norm(rel, axis=1)
+        # Distance to the chord as a segment, not as a line: a stroke out and back (an up-down, a
+        # wave) has its ends close together, and the line through them can run along the stroke.
+        length2 = float(seg @ seg)
+        along = np.clip(rel @ seg / length2, 0.0, 1.0) if length2 > 0 else np.zeros(len(rel))
+        dist = np.linalg.norm(rel - along[:, None] * seg, axis=1)
         i = int(np.argmax(dist))
         if dist[i] > tolerance:
             keep.add(a + 1 + i)

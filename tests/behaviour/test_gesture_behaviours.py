@@ -35,10 +35,10 @@ class StillHead:
     def summary(self): return {}
 
 
-def gesture(name: str, seed: int) -> Gesture:
+def gesture(name: str, seed: int, duration_s: float = DURATION_S) -> Gesture:
     paths, _ = gesture_dataset(repetitions=1, seed=seed, names=(name,))
     path = paths[0]
-    return Gesture(path_uv=path, timestamps_s=np.linspace(0.0, DURATION_S, len(path)), first_frame=0,
+    return Gesture(path_uv=path, timestamps_s=np.linspace(0.0, duration_s, len(path)), first_frame=0,
                    last_frame=len(path) - 1)
 
 
@@ -113,12 +113,13 @@ def test_novel_gesture_goes_to_imitation_which_learns_plays_and_hands_back(rig):
     assert arbiter.owner(Channel.RIGHT_ARM) is None  # freed once played
 
 
-def _learn_square(imitation, wait_event) -> None:
-    """One imitation trial on a square, so that the next square is known."""
+def _learn_square(imitation, wait_event, duration_s: float = DURATION_S) -> dict:
+    """One imitation trial on a square, so that the next square is known: its ``reproduced`` event."""
     imitation.enter(time.monotonic())
-    imitation.worker.submit(gesture("square", 1), "trial", imitation._trial)
-    wait_event("reproduced")
+    imitation.worker.submit(gesture("square", 1, duration_s), "trial", imitation._trial)
+    played = wait_event("reproduced")
     imitation.exit(time.monotonic())
+    return played
 
 
 def test_known_gesture_is_answered_on_both_arms_with_the_phase_offset(rig):
@@ -131,6 +132,19 @@ def test_known_gesture_is_answered_on_both_arms_with_the_phase_offset(rig):
     assert answering["answer"] == "different_phase"
     assert answering["delays_s"][1] == pytest.approx(0.5 * answering["duration_s"], abs=1e-3)
     assert arbiter.owner(Channel.LEFT_ARM) == "interaction" and arbiter.owner(Channel.RIGHT_ARM) == "interaction"
+    wait_event("answered")
+
+
+def test_an_answer_is_played_at_the_tempo_of_the_gesture_it_answers(rig):
+    # Learned from a square drawn in 1.6 s, answered to one drawn in 2.4 s: the answer takes 0.8 s
+    # longer than the trial did (both slow enough for the limits, so neither is slowed down).
+    ctx, interaction, imitation, events, wait_event, arbiter = rig
+    trial = _learn_square(imitation, wait_event, duration_s=1.6)
+    interaction.enter(time.monotonic())
+    interaction.worker.submit(gesture("square", 2, duration_s=2.4), "answer", interaction._answer)
+    answering = wait_event("answering")
+    assert trial["slowdown"] == 1.0 and answering["slowdown"] == 1.0
+    assert answering["duration_s"] - trial["duration_s"] == pytest.approx(0.8, abs=0.03)
     wait_event("answered")
 
 

@@ -64,6 +64,19 @@ def test_gesture_points_are_timed_like_the_demonstration():
         assert np.min(np.linalg.norm(pts - uv[turn], axis=1)) < 1e-9
 
 
+def test_a_stroke_out_and_back_keeps_its_far_end():
+    # Down and back up a vertical line, ending a little below the start: the line through the two
+    # ends runs along the stroke, so the turning point lies on it. Measured against the chord as a
+    # segment, the far end is 1.7 units away and must be kept (the robot's up-down reached short).
+    from motion_cpu.planning.targets import gesture_points
+
+    y = np.concatenate([np.linspace(0.9, -0.9, 40), np.linspace(-0.9, 0.8, 40)[1:]])
+    uv, t = _timed(np.stack([np.zeros_like(y), y], axis=-1))
+    pts, _ = gesture_points(uv, t)
+    bottom = uv[np.argmax(uv[:, 1])]
+    assert np.min(np.linalg.norm(pts - bottom, axis=1)) < 1e-9
+
+
 def test_the_number_of_points_follows_the_path_within_the_budget():
     from motion_cpu.planning.targets import gesture_points
 
