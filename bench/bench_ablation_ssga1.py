@@ -28,6 +28,10 @@ SCENES = {
     "passer": {"passer": True},
     "fast_blur": {"blur_subframes": 5, "gesture_duration_s": 1.2},
     "half_occluded": {"occlude": lambda i: (i // 6) % 4 == 1},
+    # Where the paper's template matching matters (docs/sensing.md): a second blue ball tracing the glove's
+    # path 0.5 s behind it, touching and merging with it; and a noisy camera (speckle in the glove mask).
+    "blue_follower": {"blue_follower": True},
+    "noisy_camera": {"noise_std": 15.0},
 }
 
 

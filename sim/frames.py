@@ -22,19 +22,24 @@ HeadPath = Callable[[float], tuple[float, float]]
 class _Props:
     """The optional moving props of a sequence, placed for each (sub-)frame time."""
 
-    def __init__(self, client: int, blue_object: bool, passer: bool, blue_touching: bool = False) -> None:
+    def __init__(self, client: int, blue_object: bool, passer: bool, blue_follower: bool = False) -> None:
         self.client = client
-        self.touching = blue_touching
+        self.follower = blue_follower
         self.blue = room.body(client, p.GEOM_SPHERE, (room.BLUE_OBJECT_RADIUS_M,), (0, 0, -5),
-                              room.BLUE_OBJECT_RGBA) if blue_object or blue_touching else None
+                              room.BLUE_OBJECT_RGBA) if blue_object or blue_follower else None
         self.passer = room.body(client, p.GEOM_BOX, room.PASSER_HALF_M, (0, 0, -5),
                                 room.PASSER_RGBA) if passer else None
         self._blue_at = (0.0, 0.0, -5.0)
+        self._trail: list[tuple[float, np.ndarray]] = []  # the glove's recent positions (blue_follower)
 
     def place(self, t_s: float, world: World) -> None:
         if self.blue is not None:
-            self._blue_at = (room.blue_touching_position(world.person.glove_world, t_s)
-                             if self.touching and world.person is not None else room.blue_object_position(t_s))
+            if self.follower and world.person is not None:
+                self._trail.append((t_s, world.person.glove_world.copy()))
+                self._trail = [g for g in self._trail if g[0] >= t_s - 2.0]
+                self._blue_at = room.blue_follower_position(self._trail, t_s)
+            else:
+                self._blue_at = room.blue_object_position(t_s)
             p.resetBasePositionAndOrientation(self.blue, list(self._blue_at), [0, 0, 0, 1], physicsClientId=self.client)
         if self.passer is not None:
             p.resetBasePositionAndOrientation(self.passer, list(room.passer_position(t_s)), [0, 0, 0, 1],
@@ -64,14 +69,16 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
                     occlude: Callable[[int], bool] | None = None,
                     brightness: Callable[[int], float] | None = None,
                     blue_object: bool = False, passer: bool = False, blur_subframes: int = 1,
-                    blue_touching: bool = False,
+                    blue_follower: bool = False, noise_std: float = 0.0,
                     head: HeadPath | None = None,
                     **overrides: Any) -> Iterator[tuple[int, np.ndarray, dict[str, Any]]]:
     """Yield (frame, image, truth) at the camera rate; ``occlude(i)``/``brightness(i)`` vary the scene per frame.
 
     ``blue_object``: a glove-sized blue ball moving through the view (truth["blue_object"]);
-    ``blue_touching``: that ball held beside the glove, touching it and merging with it in the
-    image at times; ``passer``: a grey bar crossing in front of the glove; ``blur_subframes`` > 1: each image is
+    ``blue_follower``: that ball tracing the glove's path 0.5 s behind it, touching and merging with it
+    in the image at times (``room.blue_follower_position``); ``noise_std`` > 0: camera noise, Gaussian
+    per pixel and channel with that standard deviation (0-255 scale, seeded by the frame number);
+    ``passer``: a grey bar crossing in front of the glove; ``blur_subframes`` > 1: each image is
     the mean of that many renders spread over one frame period, centred on the frame time (the
     truth is at the frame time); ``head(t_s) -> (pan, tilt)`` rad moves the head camera.
     ``overrides`` replace SimConfig fields (e.g. ``distractor=True``, ``camera_width=320``).
@@ -80,10 +87,12 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
         cfg = dataclasses.replace(cfg, **overrides)
     if blur_subframes < 1:
         raise ValueError(f"blur_subframes must be >= 1, got {blur_subframes}")
+    if not noise_std >= 0:
+        raise ValueError(f"noise_std must be >= 0, got {noise_std}")
     client = p.connect(p.DIRECT)
     try:
         world = World(client, SimRobot(client), cfg)
-        props = _Props(client, blue_object, passer, blue_touching)
+        props = _Props(client, blue_object, passer, blue_follower)
         period_s = 1.0 / cfg.camera_rate_hz
         offsets = (np.arange(blur_subframes) - (blur_subframes - 1) / 2) * period_s / blur_subframes
         centre = int(np.argmin(np.abs(offsets)))
@@ -104,6 +113,9 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
                 acc = image.astype(np.float32) if acc is None else acc + image
             if blur_subframes > 1:
                 image = np.rint(acc / blur_subframes).astype(np.uint8)
+            if noise_std > 0:
+                noise = np.random.default_rng(i).normal(0.0, noise_std, image.shape)
+                image = np.clip(image + noise, 0, 255).astype(np.uint8)
             yield i, image, truth
     finally:
         p.disconnect(client)

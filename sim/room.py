@@ -86,14 +86,19 @@ def blue_object_position(t_s: float) -> tuple[float, float, float]:
     return (1.05, y, float(z))
 
 
-def blue_touching_position(glove_m: np.ndarray, t_s: float) -> tuple[float, float, float]:
-    """The ball beside the glove, a little behind it: apart, touching, half hidden behind it and back, every 2.3 s.
-
-    Its centre swings sideways 0.35-1.65 glove-plus-ball radii from the glove's, so the two blobs
-    merge in the image for part of each swing (the paper's template has to find the glove in one blob).
-    """
-    reach = (0.05 + BLUE_OBJECT_RADIUS_M) * (1.0 + 0.65 * np.sin(2 * np.pi * t_s / 2.3))
-    return (float(glove_m[0]) + 0.06, float(glove_m[1]) + reach, float(glove_m[2]) - 0.02)
+def blue_follower_position(glove_trail_m: list[tuple[float, np.ndarray]], t_s: float) -> tuple[float, float, float]:
+    """A ball that traces the glove's path 0.5 s behind it, 0.11 m to the glove's side and a little behind it
+    (something blue the person holds in the other hand, say). It comes in from the image's side in the first
+    2 s; it is apart from the glove where the gesture moves fast, and touches and merges with it in the image
+    where the path comes back on itself and when the hand slows down or rests."""
+    lag_s = 0.5
+    past = [g for t, g in glove_trail_m if t <= t_s - lag_s]
+    glove = past[-1] if past else glove_trail_m[0][1]
+    beside = np.array([float(glove[0]) + 0.06, float(glove[1]) + 0.11, float(glove[2]) - 0.02])
+    enter = min(1.0, max(0.0, t_s / 2.0))
+    start = beside + [0.0, 0.9, 0.0]
+    x, y, z = start + enter * (beside - start)
+    return (float(x), float(y), float(z))
 
 
 def passer_position(t_s: float) -> tuple[float, float, float]:

@@ -24,6 +24,7 @@ from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.reproduction import ReproductionPolicy
 from motion_cpu.behaviour.segmentation import Gesture
 
+
 def at_tempo(times_s: np.ndarray | None, duration_s: float, tempo_range: float) -> np.ndarray | None:
     """A learned motion's times stretched to a gesture of ``duration_s``, within 1/range .. range of the learned tempo."""
     if times_s is None or len(times_s) < 2 or times_s[-1] <= 0.0 or duration_s <= 0.0:
