@@ -84,9 +84,20 @@ class Proc:
         try:
             return self.proc.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
+            self._dump_threads()
             self.proc.kill()
             self.proc.wait()
             raise AssertionError(f"{self.name} did not exit within {timeout_s} s of SIGINT:\n{self.output}")
+
+    def _dump_threads(self, timeout_s: float = 3.0) -> None:
+        """Ask a hung process for every thread's stack (SIGUSR1, ``run_process``) so the failure says where it hung."""
+        def dumps() -> int:
+            return sum("most recent call first" in line for line in list(self.lines))
+        before = dumps()
+        self.proc.send_signal(signal.SIGUSR1)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and dumps() == before:
+            time.sleep(0.05)
 
     def kill9(self) -> None:
         self.proc.send_signal(signal.SIGKILL)

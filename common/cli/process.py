@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import faulthandler
 import gc
 import logging
+import signal
 import threading
 import time
 from typing import Callable, Protocol
@@ -85,6 +87,8 @@ def run_process(name: str, cfg: Config, factory: AppFactory, banner: str = "") -
     12 ms in motion, long enough to delay an e-stop. Those objects are frozen out of later sweeps.
     """
     stop = ShutdownSignal()
+    # `kill -USR1 PID` prints every thread's stack to stderr (the journal): a process that hangs says where.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     with contextlib.ExitStack() as stack:
         try:
             app = factory(cfg, stop.event, stack)
