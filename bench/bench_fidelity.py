@@ -100,13 +100,13 @@ def gestures(csv_paths: list[str], quick: bool) -> list[tuple[str, np.ndarray]]:
     return out
 
 
-#: The stack runs: (label, demo mode, its own knowledge base, extra settings). Imitation on each arm
-#: reproduces the very gesture it was shown; the answers replay the right arm's learned motions
-#: mirrored onto the left arm, against a later repetition of the gesture.
+#: The stack runs: (demo mode, whose knowledge base: the arm that learned it, extra settings). Imitation
+#: on each arm reproduces the very gesture it was shown; the answers replay the right arm's learned
+#: motions mirrored onto the left arm, against a later repetition of the gesture.
 STACK_RUNS = (
-    ("imitation", "imitation", "right", ["--set", "motion.imitation_arm=right"]),
-    ("imitation", "imitation", "left", ["--set", "motion.imitation_arm=left"]),
-    ("interaction", "interaction", "right", ["--set", "behaviour.answer_policy=other_arm"]),
+    ("imitation", "right", ["--set", "motion.imitation_arm=right"]),
+    ("imitation", "left", ["--set", "motion.imitation_arm=left"]),
+    ("interaction", "right", ["--set", "behaviour.answer_policy=other_arm"]),
 )
 
 
@@ -122,8 +122,8 @@ def stack(gesture_names: list[str], duration_s: float, seed: int, keep: Path | N
     rows = []
     with tempfile.TemporaryDirectory(prefix="hubot-fidelity-") as scratch:
         tmp = Path(keep) if keep is not None else Path(scratch)
-        for label, mode, kb_arm, extra in STACK_RUNS:
-            out = tmp / f"{label}-{kb_arm}" if label == "imitation" else tmp / label
+        for mode, kb_arm, extra in STACK_RUNS:
+            out = tmp / (f"{mode}-{kb_arm}" if mode == "imitation" else mode)
             cmd = [sys.executable, "-m", "hubot.cli", "demo", "--plain", *([] if keep else ["--no-record"]),
                    "--mode", mode, "--gestures", ",".join(gesture_names), "--seed", str(seed),
                    "--duration-s", str(duration_s), "--set", f"motion.data_dir={tmp / ('data-' + kb_arm)}",
@@ -133,14 +133,14 @@ def stack(gesture_names: list[str], duration_s: float, seed: int, keep: Path | N
             if proc.returncode != 0:
                 raise SystemExit(f"hubot demo --mode {mode} failed ({proc.returncode}):\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
             summary = json.loads((out / "summary.json").read_text())
-            rows += [dict(r, mode=label) for r in summary.get("fidelity", [])]
+            rows += [dict(r, mode=mode) for r in summary.get("fidelity", [])]
     print("Fidelity through the stack (sim truth: the robot's hand against the person's glove, Figs. 9-10)")
     print(f"{'mode':<12} {'gesture':<13} {'hand':<32} {'disp':>6} {'timing':>6} {'dir':>3}")
     for r in rows:
         print(f"{r['mode']:<12} {r['gesture'] or '?':<13} {r.get('hand', '?'):<32} {r['disparity']:>6.3f} "
               f"{r['timing_error']:>6.1%} {'yes' if r['direction_kept'] else 'NO':>3}")
     summary = {}
-    for label in dict.fromkeys(r[0] for r in STACK_RUNS):
+    for label in dict.fromkeys(mode for mode, _, _ in STACK_RUNS):
         mine = [r for r in rows if r["mode"] == label]
         summary[label] = {"rows": len(mine),
                           "disparity_max": max((r["disparity"] for r in mine), default=None),
@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> dict:
                          "the other arm); library gestures only")
     ap.add_argument("--seed", type=int, default=0, help="--stack: the sim's seed")
     ap.add_argument("--gestures", default=",".join(GESTURE_NAMES), help="--stack: library gestures, comma-separated")
-    ap.add_argument("--keep", type=Path, help="--stack: keep the demos' reports, recordings and knowledge base here")
+    ap.add_argument("--keep", type=Path, help="--stack: keep the demos' reports, recordings and knowledge bases in this new or empty folder")
     args = ap.parse_args(argv)
     if args.stack:
         names = [n for n in args.gestures.split(",") if n]
@@ -174,6 +174,8 @@ def main(argv: list[str] | None = None) -> dict:
         names = names[:3] if args.quick else names
         if args.keep:
             args.keep.mkdir(parents=True, exist_ok=True)
+            if any(args.keep.iterdir()):  # an old knowledge base there would make every gesture known already
+                ap.error(f"--keep: {args.keep} is not empty; give a new or empty folder")
         out = stack(names, 40.0 + 9.0 * len(names), args.seed, args.keep)
         write_json(args.out.with_name("fidelity_stack.json") if args.out == RESULTS else args.out, out)
         return out

@@ -92,8 +92,8 @@ def _loops(count: int = 3, n_per: int = 20) -> np.ndarray:
     return strokes(*parts)
 
 
-#: A third held-out set, drawn up at the stop after the second was measured and before the encoding changed
-#: again: none of these is in the library, the development set or the first two held-out sets.
+#: A third held-out set, drawn up on 2026-12-14 after the second had been measured and before anything was
+#: changed for it: none of these is in the library, the development set or the first two held-out sets.
 HELDOUT3_SHAPES: dict[str, Shape] = {
     "F": (strokes([(0.6, 1.0), (-0.5, 1.0), (-0.5, -1.0), (-0.5, 0.1), (0.3, 0.1)]), False),
     "H": (strokes([(-0.6, 1.0), (-0.6, -1.0), (-0.6, 0.0), (0.6, 0.0), (0.6, 1.0), (0.6, -1.0)]), False),
@@ -109,4 +109,3 @@ HELDOUT3_SHAPES: dict[str, Shape] = {
                   [(0.0, -0.8), (0.0, 0.1)], arc(0.4, 0.1, 0.4, 0.5, 180, 0, 12), [(0.8, -0.8)]), False),
     "r": (strokes([(-0.4, 0.6), (-0.4, -1.0), (-0.4, 0.1)], arc(0.1, 0.1, 0.5, 0.5, 180, 45, 10)), False),
 }
-

@@ -45,8 +45,8 @@ class _Props:
             p.resetBasePositionAndOrientation(self.passer, list(room.passer_position(t_s)), [0, 0, 0, 1],
                                               physicsClientId=self.client)
 
-    def blue_truth(self, world: World, t_s: float) -> dict[str, Any] | None:
-        """Where the blue object shows in the image (u, v, radius_px, in_view), for scoring false gloves."""
+    def blue_truth(self, world: World) -> dict[str, Any] | None:
+        """Where the blue object shows in the image as last placed (u, v, radius_px, in_view), for scoring false gloves."""
         if self.blue is None:
             return None
         uv, depth = world.camera.project(np.array([self._blue_at]))
@@ -109,7 +109,7 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
                 _set_head(world, head, t_s + dt)
                 image, sub_truth = world.render()
                 if k == centre:
-                    truth = dict(sub_truth, frame=i, blue_object=props.blue_truth(world, t_s), head=head(t_s) if head else None)
+                    truth = dict(sub_truth, frame=i, blue_object=props.blue_truth(world), head=head(t_s) if head else None)
                 acc = image.astype(np.float32) if acc is None else acc + image
             if blur_subframes > 1:
                 image = np.rint(acc / blur_subframes).astype(np.uint8)
