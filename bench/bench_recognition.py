@@ -27,7 +27,7 @@ from common.config.learning import FsnnConfig, SomConfig  # noqa: E402
 from motion_cpu.learning.encoding import encode_gesture, encoding_length  # noqa: E402
 from motion_cpu.learning.fsnn import Fsnn  # noqa: E402
 from motion_cpu.learning.som import Som  # noqa: E402
-from evaluation.heldout_gestures import HELDOUT2_SHAPES, HELDOUT3_SHAPES, HELDOUT_SHAPES  # noqa: E402
+from evaluation.heldout_gestures import HELDOUT2_SHAPES, HELDOUT3_SHAPES, HELDOUT4_SHAPES, HELDOUT_SHAPES  # noqa: E402
 from evaluation.synthetic_gestures import (DEV_SHAPES, HandVariation, clustering_scores,  # noqa: E402
                                            library_shapes, shape_dataset)
 from bench.report import write_json  # noqa: E402
@@ -44,9 +44,10 @@ AFTER = (FsnnConfig(), SomConfig())
 
 def shape_sets() -> dict[str, dict]:
     """The sets by name: ``library`` (sim gestures), ``dev`` (the tuning set: library and letters), ``held-out``,
-    ``held-out-2`` and ``held-out-3`` (fresh sets, drawn up before the changes they measure)."""
+    ``held-out-2`` to ``held-out-4`` (fresh sets, each drawn up before it was first measured)."""
     return {"library": library_shapes(), "dev": {**library_shapes(), **DEV_SHAPES}, "held-out": HELDOUT_SHAPES,
-            "held-out-2": HELDOUT2_SHAPES, "held-out-3": HELDOUT3_SHAPES}
+            "held-out-2": HELDOUT2_SHAPES, "held-out-3": HELDOUT3_SHAPES,
+            "held-out-4": HELDOUT4_SHAPES}
 
 
 def online_run(paths: list[np.ndarray], labels: list[str], fsnn_cfg: FsnnConfig = FsnnConfig(),

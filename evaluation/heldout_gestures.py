@@ -109,3 +109,19 @@ HELDOUT3_SHAPES: dict[str, Shape] = {
                   [(0.0, -0.8), (0.0, 0.1)], arc(0.4, 0.1, 0.4, 0.5, 180, 0, 12), [(0.8, -0.8)]), False),
     "r": (strokes([(-0.4, 0.6), (-0.4, -1.0), (-0.4, 0.1)], arc(0.1, 0.1, 0.5, 0.5, 180, 45, 10)), False),
 }
+
+
+#: A fourth held-out set, drawn up on 2026-12-14 after every change of that day, as the issue's own probe is
+#: made (8 shapes, 10 repetitions): it holds a clockwise diamond (the development set has the counter-clockwise
+#: one), so direction is tested on a shape that was tuned on only the other way round.
+HELDOUT4_SHAPES: dict[str, Shape] = {
+    "diamond_cw": (np.array([(0.0, 1.0), (0.7, 0.0), (0.0, -1.0), (-0.7, 0.0)]), True),
+    "triangle_down": (np.array([(-0.8, 0.8), (0.8, 0.8), (0.0, -0.9)]), True),
+    "bowtie": (np.array([(-0.8, 0.7), (0.8, -0.7), (0.8, 0.7), (-0.8, -0.7)]), True),
+    "crescent": (np.concatenate([arc(0, 0, 0.8, 1.0, 90, 270, 20), arc(0.35, 0, 0.45, 1.0, 270, 90, 20)]), True),
+    "pi": (strokes([(-0.8, 0.8), (0.8, 0.8), (-0.4, 0.8), (-0.4, -1.0), (0.4, -1.0), (0.4, 0.8)]), False),
+    "omega": (strokes([(-0.9, -0.9), (-0.4, -0.9)], arc(0, 0.0, 0.6, 0.9, 225, -45, 24), [(0.4, -0.9), (0.9, -0.9)]),
+              False),
+    "hook": (strokes([(0.0, 1.0), (0.0, -0.5)], arc(-0.4, -0.5, 0.4, 0.5, 0, -180, 14)), False),
+    "vertical_wave": (np.stack([0.5 * np.sin(np.linspace(0, 4 * np.pi, 48)), np.linspace(1, -1, 48)], axis=-1), False),
+}
