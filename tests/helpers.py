@@ -95,9 +95,10 @@ class Proc:
             return sum("most recent call first" in line for line in list(self.lines))
         before = dumps()
         self.proc.send_signal(signal.SIGUSR1)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and dumps() == before:
-            time.sleep(0.05)
+        try:
+            wait_for(lambda: dumps() > before, timeout_s, f"{self.name}'s thread dump")
+        except AssertionError:
+            pass  # no dump (not built by run_process): the failure below still says it did not stop
 
     def kill9(self) -> None:
         self.proc.send_signal(signal.SIGKILL)
