@@ -64,7 +64,7 @@ VARIANTS = {"evolution": None, "random": random_sampling, "centroid": centroid_o
 
 def run(frames, variant: str, seed: int) -> dict:
     cfg = load_config(overrides=[f"ssga1.seed={seed}"])
-    pipe = SensingPipeline(cfg.sensing, cfg.ssga1)
+    pipe = SensingPipeline(cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg)
     score = GloveScore()
     for i, img, truth in frames:
         hand = pipe._tracker_for(img.shape[1], img.shape[0])
@@ -107,12 +107,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=600, help="frames per scene (30 Hz)")
     parser.add_argument("--seeds", type=int, default=2)
     args = parser.parse_args(argv)
-    sim = load_config().sim
+    cfg = load_config()
+    sim = cfg.sim
     out: dict = {"frames": args.frames, "seeds": args.seeds, "scenes": {}}
     print(f"SSGA-1 ablation, {args.frames} frames per scene, {args.seeds} seeds (figures: mean over seeds)")
     print(f"{'scene':>14} {'variant':>10} | {'median px':>9} {'p95 px':>8} {'found|vis':>9} {'false|abs':>9}")
     for name, options in SCENES.items():
-        frames = list(render_sequence(sim, args.frames, **options))
+        frames = list(render_sequence(sim, args.frames, hfov_deg=cfg.camera.hfov_deg, **options))
         out["scenes"][name] = {}
         for variant in VARIANTS:
             runs = [run(frames, variant, seed) for seed in range(args.seeds)]

@@ -121,6 +121,7 @@ def run_in_process(seed: int, args: argparse.Namespace) -> dict:
     are taken. For quick iterations on sensing and search.
     """
     import pybullet as p
+    from common.camera import CameraModel
     from common.joints import JOINTS, WHEELS
     from common.messages import CameraFrame
     from motion_cpu.actuation.arbiter import Arbiter
@@ -135,8 +136,8 @@ def run_in_process(seed: int, args: argparse.Namespace) -> dict:
     client = p.connect(p.DIRECT)
     try:
         robot = SimRobot(client)
-        world = World(client, robot, cfg.sim)
-        pipeline = SensingPipeline(cfg.sensing, cfg.ssga1)
+        world = World(client, robot, cfg.sim, cfg.camera.hfov_deg)
+        pipeline = SensingPipeline(cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg)
         arbiter, period_s = Arbiter(), 1.0 / cfg.can.command_rate_hz
         limiter = JointLimiter(JOINTS + WHEELS, period_s)
         clock = {"t": 0.0, "pose": {"head_pan": 0.0, "head_tilt": 0.0}}
@@ -144,7 +145,8 @@ def run_in_process(seed: int, args: argparse.Namespace) -> dict:
         ctx = BehaviourContext(arbiter, lambda: dict(clock["pose"]),
                                lambda kind, **d: events.append((clock["t"], {"type": kind, "detail": d})),
                                lambda: clock["t"])
-        search = SearchBehaviour(cfg.search, ctx, (cfg.segmentation.image_width_px, cfg.segmentation.image_height_px))
+        camera = CameraModel(cfg.camera.hfov_deg, cfg.segmentation.image_width_px, cfg.segmentation.image_height_px)
+        search = SearchBehaviour(cfg.search, ctx, camera)
         search.enter(0.0)
         link = robot.link_index
         frame_period_s, next_frame_s, frame, pending = 1.0 / cfg.sim.camera_rate_hz, 0.0, 0, []
@@ -161,7 +163,7 @@ def run_in_process(seed: int, args: argparse.Namespace) -> dict:
                 world.step(clock["t"])
                 image, scene = world.render()
                 # The camera's exact azimuth in the room (head pan on the base's yaw) and elevation.
-                head = ((-(cmd["head_pan"] + robot.base_yaw_rad), cmd["head_tilt"]) if cfg.sensing.use_head_pose
+                head = ((-(cmd["head_pan"] + robot.base_yaw_rad), cmd["head_tilt"]) if cfg.sensing.motion_model() == "head"
                         else None)
                 human = (oracle(frame, clock["t"], scene["person"], image.shape) if args.oracle
                          else pipeline.process(CameraFrame(frame, clock["t"], image), head).human)
@@ -267,7 +269,7 @@ def main() -> int:
     ap.add_argument("--steady-s", type=float, default=15.0, help="sim seconds observed after centring")
     ap.add_argument("--timeout-s", type=float, default=40.0, help="sim seconds after entry before giving up")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                    help="more config for every process, e.g. sensing.follow_view=true (repeatable)")
+                    help="more config for every process, e.g. sensing.camera_motion=image (repeatable)")
     ap.add_argument("--in-process", action="store_true",
                     help="no processes: World frames + sensing pipeline + search in one loop (fast, exact head)")
     ap.add_argument("--oracle", action="store_true",

@@ -1,6 +1,9 @@
 """Sensing benchmark: per-frame time of the whole pipeline vs an OpenCV blob baseline, and both trackers' accuracy.
 
 Run ``python bench/bench_sensing.py``: one core, prints a table, writes bench/results/sensing.json.
+The speed table runs each size under each camera motion model: ``fixed`` (a webcam on a desk),
+``head`` (the robot's head camera, its servo pose given: here still) and ``image`` (no pose: the
+view followed from the image alone); ratios are to the baseline measured in the same run.
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from bench.report import write_json  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "sensing.json"
 SIZES = [(160, 120), (320, 240), (640, 480)]
+MODELS = ("fixed", "head", "image")
 #: Scenes that fight back (sim/frames.py): a second blue object in motion, a bar in front of the glove, a fast blurred hand.
 HARD_SCENES = {
     "blue_object": {"blue_object": True},
@@ -50,17 +54,24 @@ def pan(t_s: float) -> tuple[float, float]:
     return 0.0, 0.0
 
 
-def run(frames, seed: int = 0, **sensing) -> dict:
-    """Time and score the pipeline and the baseline on the same frames (``sensing`` overrides config keys)."""
+def head_pose(truth: dict) -> tuple[float, float]:
+    """The camera's (azimuth, elevation) from the sim's head (pan + left is azimuth - right), as motion publishes it."""
+    pan_tilt = truth.get("head") or (0.0, 0.0)
+    return -pan_tilt[0], pan_tilt[1]
+
+
+def run(frames, seed: int = 0, with_head: bool = False, **sensing) -> dict:
+    """Time and score the pipeline and the baseline on the same frames (``sensing`` overrides config keys;
+    ``with_head``: the head's pose is given with each frame)."""
     cfg = load_config(overrides=[f"ssga1.seed={seed}"] + [f"sensing.{k}={v}" for k, v in sensing.items()])
-    pipe, base = SensingPipeline(cfg.sensing, cfg.ssga1), BlobCentroid(cfg.sensing)
+    pipe, base = SensingPipeline(cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg), BlobCentroid(cfg.sensing)
     t_pipe, t_base, s_pipe, s_base = [], [], GloveScore(), GloveScore()
     stages: dict[str, list[float]] = {"human": [], "hand": []}
     person_ok: list[bool] = []
     for i, img, truth in frames:
         frame = CameraFrame(i, 0.0, img)
         t0 = time.perf_counter()
-        r = pipe.process(frame)
+        r = pipe.process(frame, head_pose(truth) if with_head else None)
         t1 = time.perf_counter()
         found, u, v = base.track(img)
         t2 = time.perf_counter()
@@ -88,24 +99,32 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.frames = 300
     one_core()
-    sim = load_config().sim
+    cfg = load_config()
+    sim = cfg.sim
     out: dict = {"frames": args.frames, "speed": {}, "accuracy": {}}
+    lens = {"hfov_deg": cfg.camera.hfov_deg}  # the sim's camera, the one sensing assumes
     for w, h in SIZES:
-        frames = list(render_sequence(sim, args.frames, camera_width=w, camera_height=h))
-        out["speed"][f"{w}x{h}"] = run(frames)
+        frames = list(render_sequence(sim, args.frames, camera_width=w, camera_height=h, **lens))
+        out["speed"][f"{w}x{h}"] = {model: run(frames, with_head=model == "head", camera_motion=f'"{model}"')
+                                    for model in MODELS}
         if (w, h) == (160, 120):
-            out["accuracy"]["clean"] = out["speed"][f"{w}x{h}"]
-    out["accuracy"]["distractor"] = run(list(render_sequence(sim, args.frames, distractor=True)))
+            out["accuracy"]["clean"] = run(frames)
+    out["accuracy"]["distractor"] = run(list(render_sequence(sim, args.frames, distractor=True, **lens)))
     for name, options in HARD_SCENES.items():
-        out["accuracy"][name] = run(list(render_sequence(sim, args.frames, **options)))
-    panned = list(render_sequence(sim, args.frames, head=pan))
-    out["moving_head"] = {"follow_view": run(panned), "relearn": run(panned, follow_view="false")}
+        out["accuracy"][name] = run(list(render_sequence(sim, args.frames, **options, **lens)))
+    panned = list(render_sequence(sim, args.frames, head=pan, **lens))
+    out["moving_head"] = {"head": run(panned, with_head=True), "image": run(panned, camera_motion='"image"'),
+                          "fixed": run(panned, camera_motion='"fixed"')}
 
     print(f"sensing pipeline vs OpenCV baseline (HSV inRange + largest blob), one core, {args.frames} frames per set")
-    print(f"{'size':>9} | {'pipeline ms p50':>15} {'p95':>6} | {'baseline ms p50':>15} {'p95':>6}")
-    for size, r in out["speed"].items():
-        print(f"{size:>9} | {r['pipeline_ms']['median']:15.3f} {r['pipeline_ms']['p95']:6.3f} | "
-              f"{r['baseline_ms']['median']:15.3f} {r['baseline_ms']['p95']:6.3f}")
+    print(f"{'size':>9} {'motion':>6} | {'pipeline ms p50':>15} {'p95':>6} | {'baseline ms p50':>15} {'p95':>6} | "
+          f"{'ratio p50':>9} | {'median px':>9} {'found|vis':>9}")
+    for size, by_model in out["speed"].items():
+        for model, r in by_model.items():
+            r["ratio_p50"] = r["pipeline_ms"]["median"] / r["baseline_ms"]["median"]
+            print(f"{size:>9} {model:>6} | {r['pipeline_ms']['median']:15.3f} {r['pipeline_ms']['p95']:6.3f} | "
+                  f"{r['baseline_ms']['median']:15.3f} {r['baseline_ms']['p95']:6.3f} | {r['ratio_p50']:9.2f} | "
+                  f"{r['pipeline']['median_px']:9.2f} {r['pipeline']['found_rate']:9.3f}")
     print()
     print(f"{'set (160x120)':>14} {'tracker':>9} | {'median px':>9} {'p95 px':>8} {'found|vis':>9} {'silent|hid':>10}"
           f" {'false|abs':>9}")
@@ -119,8 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     for name, r in out["moving_head"].items():
         s = r["pipeline"]
         print(f"{name:>14} | {r['person_iou50']:15.3f} {r['relearns']:8d} {s['median_px']:15.2f} {s['found_rate']:9.3f}")
-    clean = out["speed"]["160x120"]["stage_ms"]
-    print(f"\n160x120 stage medians: human search {clean['human']:.3f} ms, glove {clean['hand']:.3f} ms")
+    for model in MODELS:
+        stage = out["speed"]["160x120"][model]["stage_ms"]
+        print(f"160x120 {model} stage medians: human search {stage['human']:.3f} ms, glove {stage['hand']:.3f} ms")
     write_json(RESULTS, out)
     return 0
 

@@ -43,5 +43,5 @@ awk -v entry="$scheme/$host:7447" -v role="$role" -v security="$security" -v aut
   { print }
 ' "$here/hubot.robot.toml"
 if [ "$role" = sensing ]; then
-  printf '\n[sensing]\n# The sensing CPU'"'"'s camera.\ncamera = "device:0"\n'
+  printf '\n[sensing]\n# The sensing CPU'"'"'s camera: the head camera, its view moved by the head'"'"'s servos.\ncamera = "device:0"\ncamera_motion = "head"\n'
 fi

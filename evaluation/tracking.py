@@ -21,6 +21,18 @@ def iou(a: list[float] | None, b: list[float] | None) -> float:
 
 #: Below this fraction of its disc showing, a frame has no glove at all (between it and "visible": partly hidden).
 ABSENT_FRACTION = 0.15
+#: A glove reported further than this many glove radii from the real one is a false glove (something else).
+FALSE_RADII = 3.0
+
+
+def false_glove(found: bool, u: float | None, v: float | None, glove: dict[str, Any] | None) -> bool:
+    """A reported glove that is not the glove: found while none of it shows, or found far from it (a sliver
+    of the glove at the image's edge, found where it is, is the glove)."""
+    if not found:
+        return False
+    if glove is None or glove.get("fraction", 0.0) <= 0.0:
+        return True
+    return float(np.hypot(u - glove["u"], v - glove["v"])) > FALSE_RADII * max(glove["radius_px"], 1.0)
 
 
 @dataclass
@@ -36,6 +48,7 @@ class GloveScore:
     false_when_absent: int = 0   # ... and the tracker reported a glove
     absent_other_in_view: int = 0   # absent frames with a second blue object in view
     false_other_in_view: int = 0
+    false_gloves: int = 0        # any frame: a glove reported where none shows or far from it (``false_glove``)
 
     def add(self, found: bool, u: float | None, v: float | None, glove: dict[str, Any] | None,
             other: dict[str, Any] | None = None) -> float | None:
@@ -43,6 +56,7 @@ class GloveScore:
 
         ``other`` is the truth of a second blue object (``in_view``), if the scene has one.
         """
+        self.false_gloves += int(false_glove(found, u, v, glove))
         if glove is None or glove.get("fraction", 0.0) < ABSENT_FRACTION:
             self.absent += 1
             self.false_when_absent += int(found)
@@ -64,7 +78,7 @@ class GloveScore:
     def summary(self) -> dict[str, float]:
         e = np.array(self.errors_px) if self.errors_px else np.array([np.inf])
         return {
-            "median_px": float(np.median(e)), "p95_px": float(np.percentile(e, 95)),
+            "median_px": float(np.median(e)), "p95_px": float(np.percentile(e, 95)) if self.errors_px else float("inf"),
             "found_rate": self.found_when_visible / self.visible if self.visible else float("nan"),
             "silent_rate": self.silent_when_hidden / self.hidden if self.hidden else float("nan"),
             "false_rate": self.false_when_absent / self.absent if self.absent else float("nan"),
@@ -72,6 +86,8 @@ class GloveScore:
                                          if self.absent_other_in_view else float("nan")),
             "visible_frames": self.visible, "hidden_frames": self.hidden, "absent_frames": self.absent,
             "absent_other_in_view_frames": self.absent_other_in_view,
+            "false_glove_rate": self.false_gloves / max(self.visible + self.hidden, 1),
+            "false_glove_frames": self.false_gloves,
         }
 
 

@@ -99,7 +99,8 @@ def cmd_status(args: argparse.Namespace) -> int:
               f"rejected_frames={s['rejected_frames']} camera_frames={s['camera_frames']}")
     se = st.get("sensing")
     if se:
-        print(f"sensing  camera={se.get('camera')} ok={se.get('camera_ok')} frames={se.get('frames')} fps={se.get('fps')}")
+        print(f"sensing  camera={se.get('camera')} motion={(se.get('detail') or {}).get('camera_motion')} "
+              f"ok={se.get('camera_ok')} frames={se.get('frames')} fps={se.get('fps')}")
     return 0 if all(st["alive"].values()) else 1
 
 
@@ -127,13 +128,26 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from hubot import replay
     if args.rate < 0:
         die(f"--rate {args.rate}: must be >= 0 (0 = as fast as possible)")
-    from hubot.mcap_io import check_file
-    check_file(args.file)
+    from hubot.mcap_io import verify
+    verify(args.file)
     stop = ShutdownSignal()
     keys = args.keys or list(replay.DEFAULT_KEYS)
     print(f"hubot replay: publishing {', '.join(keys)} of {args.file} at {args.rate or 'full'} x speed", flush=True)
     counts = replay.replay(config_from(args), args.file, rate=args.rate, keys=keys, stop=stop.event)
     print(f"hubot replay: published {sum(counts.values())} messages on {len(counts)} keys", flush=True)
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from hubot.view import server
+    stop = ShutdownSignal()
+    return server.run(config_from(args), stop.event, say=lambda line: print(line, flush=True))
+
+
+def cmd_rrd(args: argparse.Namespace) -> int:
+    from hubot.view.rerun_export import to_rrd
+    out = to_rrd(args.file, args.out or Path(args.file).with_suffix(".rrd"))
+    print(f"hubot rrd: {out} (open it with: rerun {out})")
     return 0
 
 
@@ -210,6 +224,13 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--keys", nargs="+", metavar="KEYEXPR",
                     help="keys to publish, relative to the prefix (default sim/**: camera and truth)")
     rp.set_defaults(func=cmd_replay)
+    vw = sub.add_parser("view", help="serve the running stack live to Foxglove (WebSocket on view.host:view.port)")
+    add_common_flags(vw, can=False)
+    vw.set_defaults(func=cmd_view)
+    rd = sub.add_parser("rrd", help="convert a recording for Rerun, joint states as plottable series")
+    rd.add_argument("file", help="an MCAP recording")
+    rd.add_argument("--out", help="the .rrd file to write (default: the recording's name with .rrd)")
+    rd.set_defaults(func=cmd_rrd)
     rr = sub.add_parser("report", help="build the demo report folder from a recording")
     add_common_flags(rr, can=False)
     rr.add_argument("file", help="an MCAP recording")

@@ -107,8 +107,13 @@ def run(args: argparse.Namespace, passthrough: list[str]) -> int:
     code, reason = 0, "time limit reached"
     with contextlib.ExitStack() as stack:
         stack.callback(lambda: plain.say("stopped " + ", ".join(f"{n} (exit {c})" for n, c in sup.stop().items())))
+        viewer = None
+        if args.view:  # the live viewer is fed by the recorder's own translation: one PNG encode per frame
+            from hubot.view.server import ViewServer, open_hint
+            viewer = stack.enter_context(ViewServer(cfg.view))
+            plain.say(f"live view: {open_hint(viewer)}")
         # Recording starts first (the session connects once motion listens), so the search is in it too.
-        recorder = stack.enter_context(Recorder(cfg, mcap_path))
+        recorder = stack.enter_context(Recorder(cfg, mcap_path, on_view=viewer.publish if viewer else None))
         live = LiveView(lambda: observer.snapshot(), title=f"hubot demo ({args.mode})", force_plain=args.plain)
         observer = Observer(cfg, on_line=live.line, known_nodes=known, session=recorder.session)
         stack.callback(observer.close)
@@ -171,4 +176,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR", help="report folder (default DATA_DIR/reports/<date-time>)")
     p.add_argument("--no-record", action="store_true", help="delete the session recording after the report is built")
     p.add_argument("--plain", action="store_true", help="plain lines even on a terminal")
+    p.add_argument("--view", action="store_true",
+                   help="serve the session live to Foxglove on view.host:view.port (docs/view.md)")
     p.add_argument("--log-dir", help="process logs (default REPORT/logs)")

@@ -1,30 +1,44 @@
 """The MCAP layout of a recorded session: one channel per Zenoh key, and the codec both ways.
 
-Camera frames become ``foxglove.CompressedImage`` (PNG, lossless) in JSON encoding, so
-Foxglove shows them as images; JSON payloads keep their own text under a JSON schema
-named after the message class; bare words (mode, e-stop) become ``{"text": ...}``.
-Channel metadata ``hubot_payload`` says how to turn a message back into the payload.
+Camera frames become ``foxglove.CompressedImage`` (PNG, lossless; Protobuf since recording
+version 2, on the viewer's ``/camera`` topic, JSON before), so Foxglove and Rerun show them as
+images; JSON payloads keep their own text under a JSON schema named after the message class; bare
+words (mode, e-stop) become ``{"text": ...}``. Channel metadata ``hubot_payload`` says how to turn
+a message back into the payload and ``hubot_key`` which Zenoh key it came from (when the topic is
+not the key); ``view`` channels are what the live viewer shows (``hubot/view/``), derived, not replayed.
+Messages are read chunk by chunk, so a damaged chunk is named and the rest still read.
 """
 from __future__ import annotations
 
 import base64
 import dataclasses
+import heapq
+import io
 import json
+import time
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import cv2
 import numpy as np
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import breakup_chunk
 
 from common.errors import HubotError, MessageError
 from common.messages import (CameraFrame, Event, HandSample, HumanObservation, MotionState, SensingState, SimState,
                              SimTruth)
+from common.messages import compressed_image
 
 MAGIC = b"\x89MCAP0\r\n"
 PROFILE = "hubot"
 LIBRARY = "hubot-record"
+#: Version of the recording layout: 1 wrote camera frames as JSON on the key's topic; 2 as Protobuf on
+#: ``/camera`` with the viewer's channels beside them. Written as MCAP metadata ``hubot``.
+RECORDING_VERSION = 2
+METADATA_NAME = "hubot"
 CAMERA_SUFFIXES = ("sim/camera", "sensing/debug")
 #: Key suffix -> message class, for the JSON schema of each channel.
 JSON_CLASSES = {"motion/state": MotionState, "motion/events": Event, "sensing/human": HumanObservation,
@@ -101,7 +115,9 @@ def encode(kind: str, payload: bytes) -> tuple[str, bytes]:
 
 
 def decode_camera(data: bytes) -> CameraFrame:
-    """A recorded ``foxglove.CompressedImage`` back into the camera frame it was."""
+    """A recorded ``foxglove.CompressedImage`` (Protobuf, or version 1's JSON) back into the camera frame it was."""
+    if not bytes(data[:1]) == b"{":
+        return compressed_image.decode(data)
     msg = json.loads(data)
     png = np.frombuffer(base64.b64decode(msg["data"]), dtype=np.uint8)
     bgr = cv2.imdecode(png, cv2.IMREAD_COLOR)
@@ -109,6 +125,17 @@ def decode_camera(data: bytes) -> CameraFrame:
         raise MessageError("recorded camera frame: the image does not decode")
     stamp = msg.get("hubot_stamp", msg["timestamp"]["sec"] + msg["timestamp"]["nsec"] * 1e-9)
     return CameraFrame(int(msg.get("hubot_frame", 0)), float(stamp), cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+
+
+def camera_frame_number(data: bytes) -> int | None:
+    """The frame number of a recorded camera message (either version), without decoding the image."""
+    if bytes(data[:1]) == b"{":
+        frame = json.loads(data).get("hubot_frame")
+        return None if frame is None else int(frame)
+    try:
+        return compressed_image.frame_number(data)
+    except MessageError:
+        return None
 
 
 def to_payload(kind: str, data: bytes) -> bytes:
@@ -135,9 +162,16 @@ class Recorded:
         return json.loads(self.data)
 
 
+class DamagedChunk(RecordingError):
+    """One chunk of a recording does not decompress or fails its CRC: the rest can still be read."""
+
+
 def check_file(path: str | Path) -> Path:
     """Raise RecordingError with one line unless ``path`` is a complete MCAP file."""
     p = Path(path).expanduser()
+    if p.is_dir():
+        raise RecordingError(f"{p}: is a directory, not an MCAP file (give the recording inside it, e.g. "
+                             f"{p / 'session.mcap'})")
     if not p.is_file():
         raise RecordingError(f"{p}: no such file")
     size = p.stat().st_size
@@ -151,14 +185,83 @@ def check_file(path: str | Path) -> Path:
     return p
 
 
-def read(path: str | Path) -> Iterator[Recorded]:
-    """Every message of a recording in log-time order; RecordingError on a bad file."""
+def _when(t_ns: int) -> str:
+    return time.strftime("%H:%M:%S", time.localtime(t_ns / 1e9))
+
+
+def recording_version(reader) -> int:
+    """The layout version a recording says it has (1 when it says none: written before versions)."""
+    for meta in reader.iter_metadata():
+        if meta.name == METADATA_NAME and "recording_version" in meta.metadata:
+            try:
+                return int(meta.metadata["recording_version"])
+            except ValueError:
+                return -1
+    return 1
+
+
+def read(path: str | Path, *, on_damage: Callable[[DamagedChunk], None] | None = None,
+         include_view: bool = False) -> Iterator[Recorded]:
+    """Every message of a recording in log-time order; RecordingError (one line) on a bad file.
+
+    A damaged chunk raises DamagedChunk naming it, or, with ``on_damage``, is reported there and
+    skipped: the messages of every other chunk still come. ``include_view``: also the viewer's
+    derived channels (kind ``view``), which replay and the report do not need.
+    """
     p = check_file(path)
     with p.open("rb") as fh:
         try:
             reader = make_reader(fh)
-            for _schema, channel, message in reader.iter_messages(log_time_order=True):
-                kind = channel.metadata.get("hubot_payload", "json" if channel.message_encoding == "json" else "bytes")
-                yield Recorded(channel.topic, kind, message.log_time, message.data)
+            summary = reader.get_summary()
+            version = recording_version(reader)
         except (McapError, ValueError, KeyError, EOFError) as err:
             raise RecordingError(f"{p}: damaged MCAP ({type(err).__name__}: {err})") from None
+        if not 1 <= version <= RECORDING_VERSION:
+            raise RecordingError(f"{p}: written by a newer hubot (recording version {version}); this hubot reads "
+                                 f"versions 1-{RECORDING_VERSION}")
+        if summary is None:
+            raise RecordingError(f"{p}: damaged MCAP (it has no summary section)")
+
+        def wanted(channel) -> tuple[str, str] | None:
+            kind = channel.metadata.get("hubot_payload", "json" if channel.message_encoding == "json" else "bytes")
+            if kind == "view" and not include_view:
+                return None
+            return channel.metadata.get("hubot_key", channel.topic), kind
+
+        channels = {cid: wanted(c) for cid, c in summary.channels.items()}
+        # Read in time order; a chunk is named by its place in the file (chunk 1 is the first after the header).
+        place = {c.chunk_start_offset: i for i, c in enumerate(sorted(summary.chunk_indexes,
+                                                                       key=lambda c: c.chunk_start_offset), 1)}
+        chunks = sorted(summary.chunk_indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset))
+        heap: list[tuple[int, int, int, Recorded]] = []
+        seq = 0
+        for index in chunks:
+            number = place[index.chunk_start_offset]
+            while heap and heap[0][0] < index.message_start_time:  # nothing later can come before these
+                yield heapq.heappop(heap)[3]
+            try:
+                fh.seek(index.chunk_start_offset + 1 + 8, io.SEEK_SET)
+                records = breakup_chunk(Chunk.read(ReadDataStream(fh)), validate_crc=True)
+            except Exception as err:  # zstd, CRC, a cut record: whatever the damage, it is this chunk's
+                damage = DamagedChunk(
+                    f"{p}: chunk {number} of {len(chunks)} is damaged (at byte {index.chunk_start_offset}, "
+                    f"{index.chunk_length} bytes, messages {_when(index.message_start_time)}-"
+                    f"{_when(index.message_end_time)}): {type(err).__name__}: {str(err)[:120]}")
+                if on_damage is None:
+                    raise damage from None
+                on_damage(damage)
+                continue
+            for record in records:
+                if isinstance(record, Message) and channels.get(record.channel_id):
+                    topic, kind = channels[record.channel_id]
+                    heapq.heappush(heap, (record.log_time, number, seq, Recorded(topic, kind, record.log_time,
+                                                                                record.data)))
+                    seq += 1
+        while heap:
+            yield heapq.heappop(heap)[3]
+
+
+def verify(path: str | Path) -> None:
+    """Read every chunk of a recording once; RecordingError naming the first bad one (before anything is published)."""
+    for _ in read(path, include_view=True):
+        pass

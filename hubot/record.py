@@ -1,7 +1,10 @@
 """``hubot record FILE.mcap``: every key of the key space into one MCAP file, until Ctrl-C.
 
 Publications (camera frames, truth, hand, human, events, the published motion state) are
-written as they arrive; the queryable-only states (sensing, sim) are asked once a second.
+written as they arrive; the queryable-only states (sensing, sim) are asked once a second. Beside
+them go the live viewer's channels (``hubot/view/``: camera annotations, joint states, the robot in
+3D, its paths, the log), translated as they arrive, so one Foxglove layout opens the live server
+and the recording alike; the camera itself is recorded once, on the viewer's ``/camera``.
 """
 from __future__ import annotations
 
@@ -10,6 +13,7 @@ import logging
 import threading
 import time
 from pathlib import Path
+from typing import Callable
 
 import zenoh
 from mcap.writer import CompressionType, Writer
@@ -19,6 +23,8 @@ from common.errors import HubotError, MessageError
 from common.keys import KeySpace
 from common.zenoh_session import get_one, open_session
 from hubot import mcap_io
+from hubot.view.topics import CHANNELS
+from hubot.view.translate import Translator
 
 log = logging.getLogger(__name__)
 POLL_PERIOD_S = 1.0
@@ -27,7 +33,9 @@ POLL_PERIOD_S = 1.0
 class Recorder:
     """Subscribes to ``<prefix>/**`` and writes each sample to an MCAP channel per key."""
 
-    def __init__(self, cfg: Config, path: str | Path, session: zenoh.Session | None = None) -> None:
+    def __init__(self, cfg: Config, path: str | Path, session: zenoh.Session | None = None,
+                 on_view: Callable[[str, bytes, int], None] | None = None) -> None:
+        """``on_view(topic, message, log_time_ns)`` also gets every viewer message (the demo's live server)."""
         self.path = Path(path).expanduser()
         self.keys = KeySpace(cfg.zenoh.prefix)
         self.prefix = cfg.zenoh.prefix
@@ -38,11 +46,18 @@ class Recorder:
             raise HubotError(f"cannot write the recording {self.path}: {err}") from None
         self._writer = Writer(self._fh, compression=CompressionType.ZSTD)
         self._writer.start(profile=mcap_io.PROFILE, library=mcap_io.LIBRARY)
+        self._writer.add_metadata(mcap_io.METADATA_NAME, {"recording_version": str(mcap_io.RECORDING_VERSION),
+                                                          "prefix": self.prefix})
         self._lock = threading.Lock()
         self._channels: dict[str, tuple[int, str]] = {}
         self._schemas: dict[str, int] = {}
+        self._view_schemas: dict[tuple[str, str], int] = {}
+        self._view_channels: dict[tuple[str, str], int] = {}
+        self.translator = Translator(self.prefix, cfg.view.path_s)
+        self.on_view = on_view
         self.counts: dict[str, int] = {}
         self.rejected = 0
+        self.view_rejected = 0
         self._stop = threading.Event()
         self._own_session = session is None
         self.session = open_session(cfg.zenoh) if session is None else session
@@ -60,23 +75,59 @@ class Recorder:
             found = self._channels[topic] = (cid, kind)
         return found
 
+    def _view_channel(self, topic: str, kind: str, key: str | None = None) -> int:
+        """The channel of a viewer topic (``hubot/view/topics.py``); ``key``: the Zenoh key it records."""
+        found = self._view_channels.get((topic, kind))
+        if found is None:
+            spec = CHANNELS[topic]
+            sid = self._view_schemas.get((spec.schema_name, spec.schema_encoding))
+            if sid is None:
+                sid = self._view_schemas[spec.schema_name, spec.schema_encoding] = self._writer.register_schema(
+                    spec.schema_name, spec.schema_encoding, spec.schema)
+            meta = {"hubot_payload": kind} | ({"hubot_key": key} if key else {})
+            found = self._view_channels[topic, kind] = self._writer.register_channel(topic, spec.message_encoding,
+                                                                                     sid, meta)
+        return found
+
     def write(self, topic: str, payload: bytes, log_time_ns: int | None = None) -> None:
-        """Write one payload of ``topic``; a payload that does not encode is counted, not written."""
+        """Write one payload of ``topic`` and its viewer messages; a payload that does not encode is counted."""
         t_ns = time.time_ns() if log_time_ns is None else log_time_ns
         with self._lock:
             if self._writer is None:
                 return
-            cid, kind = self._channel(topic)
             try:
-                used, data = mcap_io.encode(kind, payload)
+                views = self.translator.translate(topic, payload)
             except MessageError as err:
-                self.rejected += 1
-                log.debug("not recorded (%s): %s", topic, err)
-                return
-            if used != kind:  # e.g. a non-JSON payload on a JSON key: its own channel
-                cid, kind = self._channel_of_kind(topic, used)
-            self._writer.add_message(cid, log_time=t_ns, data=data, publish_time=t_ns)
+                views = []
+                self.view_rejected += 1
+                log.debug("no viewer message for %s: %s", topic, err)
+            if mcap_io.suffix_of(topic, self.prefix) in mcap_io.CAMERA_SUFFIXES:
+                if not views:  # a camera payload that does not decode is not recorded
+                    self.rejected += 1
+                    return
+                image_topic, data = views[0]
+                self._writer.add_message(self._view_channel(image_topic, "camera", topic), log_time=t_ns, data=data,
+                                         publish_time=t_ns)
+                derived = views[1:]
+            else:
+                cid, kind = self._channel(topic)
+                try:
+                    used, data = mcap_io.encode(kind, payload)
+                except MessageError as err:
+                    self.rejected += 1
+                    log.debug("not recorded (%s): %s", topic, err)
+                    return
+                if used != kind:  # e.g. a non-JSON payload on a JSON key: its own channel
+                    cid, kind = self._channel_of_kind(topic, used)
+                self._writer.add_message(cid, log_time=t_ns, data=data, publish_time=t_ns)
+                derived = views
+            for view_topic, data in derived:
+                self._writer.add_message(self._view_channel(view_topic, "view"), log_time=t_ns, data=data,
+                                         publish_time=t_ns)
             self.counts[topic] = self.counts.get(topic, 0) + 1
+        if self.on_view is not None:
+            for view_topic, data in views:
+                self.on_view(view_topic, data, t_ns)
 
     def _channel_of_kind(self, topic: str, kind: str) -> tuple[int, str]:
         key = f"{topic}#{kind}"
@@ -123,6 +174,7 @@ class Recorder:
                 self._writer.finish()
                 self._fh.close()
                 self._writer = None
+            self.translator.close()
         if self._own_session:
             self.session.close()
 

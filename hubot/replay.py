@@ -35,9 +35,10 @@ def replay(cfg: Config, path: str, *, rate: float = 1.0, keys: list[str] | tuple
     """Publish the matching messages of ``path`` at ``rate`` x their recorded pace; returns counts per key.
 
     Keys are moved from the recording's prefix (``recorded_prefix``, default the first key's
-    first segment) to ``cfg.zenoh.prefix``. ``rate <= 0`` publishes as fast as possible.
+    first segment) to ``cfg.zenoh.prefix``. ``rate <= 0`` publishes as fast as possible. The whole
+    file is read once first: a damaged chunk is refused with one line before anything is published.
     """
-    mcap_io.check_file(path)
+    mcap_io.verify(path)  # every chunk readable, before the first message goes out
     stop = stop or threading.Event()
     want = _matchers(cfg.zenoh.prefix, keys)
     own = session is None

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import zenoh
 
+from common.camera import CameraModel
 from common.cli.flags import add_common_flags
 from common.cli.process import beat, load_or_die, run_process
 from common.config import Config
@@ -104,7 +105,7 @@ class Motion:
         learner = ImitationLearner(cfg, self.kb, (seg.image_width_px, seg.image_height_px))
         self.player = Player(self.arbiter, self.driver.measured, self.driver.time_to_reach)
         self.worker = GestureWorker(learner, GestureSegmenter(seg), self.player, self.emit)
-        search = SearchBehaviour(cfg.search, self.ctx, learner.image_size)
+        search = SearchBehaviour(cfg.search, self.ctx, CameraModel(cfg.camera.hfov_deg, *learner.image_size))
         head = search.servo  # one head servo: the person stays tracked across behaviour changes
         policy = ReproductionPolicy(cfg.behaviour.answer_policy, cfg.behaviour.phase_offset_fraction,
                                     cfg.behaviour.seed, lambda node: self._other_motions(learner, node))

@@ -17,8 +17,22 @@ import cv2
 import numpy as np
 
 
-#: The person's region must be at least this many times the blob's area besides the blob (the arm and body).
-BODY_TO_BLOB = 3.0
+#: The person's region must be at least this many times the blob's area besides the blob (the arm and body):
+#: a hand is a few % of a person, a shirt or a sleeve a third (measured on sim scenes: 1-4 % for the glove).
+BODY_TO_BLOB = 9.0
+#: A glove track whose blob is larger than that this many frames in a row is another object (a blue shirt
+#: its blob grew into as the person came into view, a jacket the glove was taken on).
+OVERSIZE_FRAMES = 2
+#: A blob born this close (share of the image width) to a blob too large for a hand is a piece of that
+#: object (a shirt's sleeve cut off by the forearm across it), not a glove, until it is that far away.
+PIECE_GAP = 0.1
+#: Once the glove's size is known (``glove_area``), a blob under this share of it is not the glove yet: a
+#: highlight on dark clothing, a sliver of something (a glove coming into view grows past it in a frame or two).
+SMALL_SHARE = 0.3
+#: A glove's blob is a disc: its box at most this long for its width, and at least this full.
+COMPACT_ASPECT, COMPACT_FILL = 2.0, 0.55
+#: A blob longer than this for its width is a strip (an edge of clothing), never born a glove.
+STRIP_ASPECT = 3.0
 #: A new blob and the glove's remaining piece together at most this share of the glove's unhidden area: a piece of it.
 PIECES_OF_ONE = 1.25
 
@@ -38,6 +52,8 @@ class BlueTrack:
     missed: int = 0
     component: int = 0   # label in this frame's component image (0: not seen this frame)
     peak_area: float = 0.0  # the largest area it showed: its size when nothing hid part of it
+    oversize: int = 0  # frames in a row its blob was too large for a hand on the person
+    piece: bool = False  # not a glove for now: a piece of a larger blue object (it may become one)
 
     def predict(self) -> tuple[float, float]:
         k = self.missed + 1
@@ -47,10 +63,14 @@ class BlueTrack:
 class BlueTracks:
     """Nearest-neighbour tracking of the blobs of the moving-blue mask; ``update`` labels this frame's blobs."""
 
-    def __init__(self, min_area_px: int, gate_px: float, keep_frames: int) -> None:
+    def __init__(self, min_area_px: int, gate_px: float, keep_frames: int, piece_gap_px: float = 0.0) -> None:
         self.min_area = max(1, int(min_area_px))
         self.gate_px = float(gate_px)
         self.keep_frames = int(keep_frames)
+        self.piece_gap_px = float(piece_gap_px)
+        self._near_big: np.ndarray | None = None  # distance (px) to the nearest blob too large for a hand
+        #: The glove's blob area (px) as last measured alone, set by the hand tracker; None before.
+        self.glove_area: float | None = None
         self.tracks: list[BlueTrack] = []
         self.labels: np.ndarray | None = None
         self.stats: np.ndarray | None = None
@@ -123,6 +143,11 @@ class BlueTracks:
                 else:  # merged: each coasts on its own velocity until they part
                     t.u, t.v = t.u + t.du, t.v + t.dv
                 t.missed, t.age = 0, t.age + 1
+        self._near_big = None
+        if person is not None:
+            self._demote_oversize(owners, person)
+            self._mark_big(blobs, labels, stats, person)
+            self._promote_pieces(owners, labels, person)
         for t in self.tracks:
             if t.component == 0:
                 t.missed += 1
@@ -134,6 +159,60 @@ class BlueTracks:
             self.tracks.append(self._born(b, cents[b] + 0.5, float(stats[b, cv2.CC_STAT_AREA]), labels, person,
                                           lost, gloves_before))
         return self.tracks
+
+    def _hand_limit(self, person: np.ndarray) -> float:
+        """The largest blob a hand makes on this person (px)."""
+        return cv2.countNonZero(person) / (1.0 + BODY_TO_BLOB)
+
+    def _mark_big(self, blobs: list[int], labels: np.ndarray, stats: np.ndarray, person: np.ndarray) -> None:
+        """Where the blobs too large for a hand are, as a distance map (only when there are any)."""
+        limit = self._hand_limit(person)
+        big = [b for b in blobs if stats[b, cv2.CC_STAT_AREA] > limit]
+        if big:
+            outside = np.isin(labels, big, invert=True).view(np.uint8)
+            self._near_big = cv2.distanceTransform(outside, cv2.DIST_L2, 3)
+
+    def _is_piece(self, b: int, labels: np.ndarray) -> bool:
+        """Blob ``b`` lies within ``piece_gap_px`` of a blob too large for a hand (and is not one itself), and is
+        not a glove's shape (a disc: a compact, filled box; a sleeve cut off by the forearm is a strip)."""
+        if self._near_big is None:
+            return False
+        if self._compact(b, COMPACT_ASPECT):
+            return False
+        x, y, w, h = (int(v) for v in self.stats[b, :4])
+        inside = labels[y:y + h, x:x + w] == b
+        d = self._near_big[y:y + h, x:x + w][inside]
+        return bool(d.size and 0 < d.min() <= self.piece_gap_px)
+
+    def _compact(self, b: int, aspect: float) -> bool:
+        """Blob ``b``'s box is at most ``aspect`` times as long as it is wide and ``COMPACT_FILL`` full."""
+        w, h, area = (int(v) for v in self.stats[b, 2:5])
+        return max(w, h) <= aspect * min(w, h) and area >= COMPACT_FILL * w * h
+
+    def _too_small(self, b: int) -> bool:
+        """Blob ``b`` is well under the glove's known size, or a strip no glove makes (even blurred or half hidden)."""
+        if not self._compact(b, STRIP_ASPECT):
+            return True
+        return self.glove_area is not None and self.stats[b, cv2.CC_STAT_AREA] < SMALL_SHARE * self.glove_area
+
+    def _promote_pieces(self, owners: dict[int, list[BlueTrack]], labels: np.ndarray, person: np.ndarray) -> None:
+        """A piece alone on a blob that is now away from the large object, hand-sized and on the person: the glove."""
+        for b, ts in owners.items():
+            if len(ts) == 1 and ts[0].piece and not self._is_piece(b, labels) and not self._too_small(b) \
+                    and self._on_person(b, labels, person):
+                ts[0].piece, ts[0].glove, ts[0].oversize = False, True, 0
+
+    def _demote_oversize(self, owners: dict[int, list[BlueTrack]], person: np.ndarray) -> None:
+        """A glove track on a blob too large for a hand on this person, ``OVERSIZE_FRAMES`` in a row, is not the glove."""
+        limit = self._hand_limit(person)
+        for b, ts in owners.items():
+            big = self.stats[b, cv2.CC_STAT_AREA] > limit  # alone or merged with another object in it
+            for t in ts:
+                if not t.glove:
+                    continue
+                t.oversize = t.oversize + 1 if big else 0
+                if t.oversize >= OVERSIZE_FRAMES:
+                    t.glove, t.piece = False, True
 
     def _cut_off_glove(self, centre: np.ndarray, area: float, gloves_before: list) -> bool:
         """The new blob lies within a glove's size of where a glove track was last frame, and it and that
@@ -158,12 +237,16 @@ class BlueTracks:
             d = float(np.hypot(centre[0] - pu, centre[1] - pv))
             if d <= self._gate(t) + 0.5 * np.sqrt(area) and d < best:
                 best, glove = d, t.glove
-        if glove is None:
-            glove = self._cut_off_glove(centre, area, gloves_before) or bool(
-                person is not None and self._on_person(b, labels, person))
+        piece = False
+        if glove is None and self._cut_off_glove(centre, area, gloves_before):
+            glove = True  # a piece of the glove, whatever its shape
+        elif glove is None:
+            glove = bool(person is not None and self._on_person(b, labels, person))
+            if glove and (self._is_piece(b, labels) or self._too_small(b)):
+                glove, piece = False, True
         self._next += 1
         return BlueTrack(self._next, float(centre[0]), float(centre[1]), 0.0, 0.0, area, glove, component=b,
-                         peak_area=area)
+                         peak_area=area, piece=piece)
 
     def _on_person(self, b: int, labels: np.ndarray, person: np.ndarray) -> bool:
         """Most of the blob lies in the person's region, and that region is mostly not the blob: a body is attached."""

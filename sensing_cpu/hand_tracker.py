@@ -10,11 +10,16 @@ import cv2
 import numpy as np
 
 from common.config.perception import SensingConfig, Ssga1Config
-from sensing_cpu.blue_tracks import BlueTracks
+from sensing_cpu.blue_tracks import BODY_TO_BLOB, PIECE_GAP, BlueTracks
 from sensing_cpu.glove_hsv import GloveMask
 from sensing_cpu.human_search import Person
 from sensing_cpu.ssga1 import Match, Ssga1
+from sensing_cpu.two_blues import drop_darker_blue
 
+#: A match this good, alone on its blob, teaches the colour mask the glove's own saturation and value.
+LEARN_SCORE = 0.6
+#: ... and its blob's area moves the glove's known size this share of the way.
+AREA_RATE = 0.2
 REFERENCE_AREA_PX = 160 * 120
 REFERENCE_WIDTH_PX = 160
 MOVING_FRACTION = 0.7  # found_min_pixels is given for the paper's 160x120 image
@@ -41,7 +46,8 @@ class HandTracker:
         scale_area = width * height / REFERENCE_AREA_PX
         self.min_pixels = max(1, int(round(cfg.found_min_pixels * scale_area)))
         self.blobs = BlueTracks(int(round(cfg.track_min_pixels * scale_area)),
-                                cfg.track_gate_px * width / REFERENCE_WIDTH_PX, cfg.track_keep_frames)
+                                cfg.track_gate_px * width / REFERENCE_WIDTH_PX, cfg.track_keep_frames,
+                                piece_gap_px=PIECE_GAP * width)
         self.mask: np.ndarray | None = None
         self._dropped: np.ndarray | None = None
         self._merged = None  # the glove's track when it shares its blob with another object
@@ -57,6 +63,11 @@ class HandTracker:
         x1, y1 = min(int(np.ceil(x + w + mx)), self.width), min(int(np.ceil(y + h + my)), self.height)
         return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
 
+    @property
+    def refine_scale(self) -> float:
+        """The centroid window's size in template half-sides: inside the template while the glove shares its blob."""
+        return 1.0 if self._merged is not None else 1.3
+
     def _mostly_moving(self, colour: np.ndarray, match: Match) -> bool:
         """Most blue pixels at the match must be foreground: a distractor half-uncovered by the person is not."""
         half = 1.3 * match.r + 1.0
@@ -68,6 +79,10 @@ class HandTracker:
     def _glove_window(self, region: tuple[int, int, int, int] | None,
                       person_mask: np.ndarray | None) -> tuple[int, int, int, int] | None:
         """Track the blue blobs; drop the other objects' pixels from the mask; the window around the glove's blob."""
+        if person_mask is not None and self.colour.hsv is not None:
+            split = self.mask.copy()
+            if drop_darker_blue(split, self.colour.hsv[..., 2], cv2.countNonZero(person_mask) / (1.0 + BODY_TO_BLOB)):
+                self.mask = split
         self.blobs.update(self.mask, person_mask)
         self._dropped, self._merged = None, None
         glove = self.blobs.glove_track()
@@ -113,8 +128,9 @@ class HandTracker:
         colour = self.mask
         if self.cfg.glove_needs_motion and foreground is not None:
             self.mask = colour.copy()
-            # Blue scenery is in the long-term memory, so it is not foreground: a static distractor drops out.
-            cv2.bitwise_and(self.mask, cv2.dilate(foreground, self._kernel), dst=self.mask)
+            # Blue scenery is in the long-term memory, so it is not foreground: a static distractor drops out,
+            # and so does the blue wall beside a moving arm (the foreground is not grown into it).
+            cv2.bitwise_and(self.mask, foreground, dst=self.mask)
         region = self.region(person)
         if self.cfg.glove_identity:
             # Every frame, person or not, so an object is labelled before it reaches the person.
@@ -129,14 +145,33 @@ class HandTracker:
                 colour = colour - cv2.subtract(moving, self.mask)
         if region is None:
             self.ga.reset()
+            self.colour.learn(None)
             return HandResult(False, None, None, 0.0, None, None)
         ii = GloveMask.integral(self.mask)
         # In a merged blob the centroid window stays inside the template, so the other object's pixels stay out.
-        match = self.ga.search(self.mask, ii, region, refine_scale=1.0 if self._merged else 1.3)
+        match = self.ga.search(self.mask, ii, region, refine_scale=self.refine_scale)
         if self._merged is not None and match is not None and match.pixels >= self.min_pixels:
             self.blobs.correct(self._merged, match.u, match.v)
         if match is not None and colour is not self.mask and not self._mostly_moving(colour, match):
+            self.colour.learn(None)
             return HandResult(False, None, None, match.score, match, region)
         if match is None or match.score < self.cfg.found_score or match.pixels < self.min_pixels:
+            self.colour.learn(None)
             return HandResult(False, None, None, match.score if match else 0.0, match, region)
+        self._learn_colour(match)
         return HandResult(True, match.u, match.v, match.score, match, region)
+
+    def _learn_colour(self, match: Match) -> None:
+        """The glove's pixels in its window teach the colour mask, when the glove is alone and matched well."""
+        if self._merged is not None or match.score < LEARN_SCORE:
+            return
+        half = match.r + 1.0
+        x0, y0 = max(int(match.u - half), 0), max(int(match.v - half), 0)
+        x1, y1 = int(np.ceil(match.u + half)), int(np.ceil(match.v + half))
+        window = np.zeros_like(self.mask)
+        window[y0:y1, x0:x1] = self.mask[y0:y1, x0:x1]
+        self.colour.learn(window)
+        glove = self.blobs.glove_track()
+        if glove is not None and not self.blobs.merged(glove):
+            known = self.blobs.glove_area
+            self.blobs.glove_area = glove.area if known is None else known + AREA_RATE * (glove.area - known)

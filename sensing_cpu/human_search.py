@@ -15,19 +15,32 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from common.camera import CameraModel
+from common.config.camera import CameraConfig
 from common.config.perception import SensingConfig
+from sensing_cpu.colour_reduction import ColourReduction
 from sensing_cpu.sphere import Pose, Sphere
-from sensing_cpu.view_turn import ViewTurn, dense_shift
+from sensing_cpu.view_turn import REGION_CHECK_PX, ViewTurn, dense_shift
 
 
 #: The view counts as still after this many frames that turned less than STILL_PX each ...
 STILL_AFTER, STILL_PX = 5, 0.05
-#: ... and is then checked every STILL_CHECK_EVERY-th frame.
-STILL_CHECK_EVERY = 3
-#: The dense refinement may move a corner fit by at most this much (px).
-REFINE_PX = 2.0
+#: ... and is then checked every STILL_CHECK_EVERY-th frame, or every HEAD_STILL_CHECK_EVERY-th while the
+#: head's servos say the head stands still too (a base turn, the offset's drift: slow things).
+STILL_CHECK_EVERY, HEAD_STILL_CHECK_EVERY = 3, 15
+#: The dense refinement may move a corner fit by at most this much (px), or STRONG_REFINE_PX when the fit
+#: was agreed by many corners: ECC weighs every pixel, so a person walking beside the room pulls it.
+REFINE_PX, STRONG_REFINE_PX = 2.0, 0.5
 #: ... and one it refined to at least this correlation is sure, however few corners there were.
 MATCH_SURE = 0.9
+#: A head move smaller than this (px since the last frame's view) is taken from the head's pose alone, on
+#: all but every HEAD_TRUST_CHECK_EVERY-th frame (the servos' pose is within 0.4 px, p95, of the view in the sim).
+HEAD_TRUST_PX, HEAD_TRUST_CHECK_EVERY = 2.0, 5
+#: A turn told by the image alone must mend this many times the pixels it breaks (pixels that differ from the
+#: memory without it and not with it, against the other way round; ``_still_explains``).
+TURN_EXPLAINS = 2.0
+#: The view's maps are kept for this many elevations (the last made).
+ELEVATIONS_KEPT = 8
 #: A still view is checked at once when the head's pose says it moved further than this (px).
 HEAD_MOVED_PX = 1.0
 #: In an unsure frame, a region is the tracked person when it overlaps their last box by this much.
@@ -36,8 +49,9 @@ KEEP_OVERLAP = 0.5
 HEAD_OFFSET_RATE = 0.2
 #: While the view turns, a fit agreed by fewer than this many times ``view_min_points`` corners is unsure.
 UNSURE_POINTS = 2
-#: The light is followed only when the memory has seen at least this share of the view.
-MIN_SEEN_FOR_LIGHT = 0.5
+#: The light is followed only when the memory has seen at least this share of the view beside the person
+#: (a person 1 m from a fixed camera covers two thirds of it with their box and margin).
+MIN_SEEN_FOR_LIGHT = 0.15
 #: Where the person tracked last frame may be now: their box widened by this share of the image width.
 #: Directions seen for the first time there are not taken into the memory yet (they would hold the
 #: person: a ghost once they step away); the view's turn, the light and a restart are judged beside it.
@@ -71,8 +85,14 @@ class HumanSearch:
     #: Brightness ratios closer to 1 than this are left to the running average.
     GAIN_DEADBAND = 0.03
 
-    def __init__(self, cfg: SensingConfig) -> None:
+    def __init__(self, cfg: SensingConfig, hfov_deg: float = CameraConfig.hfov_deg) -> None:
         self.cfg = cfg
+        #: The camera motion model (``head``, ``fixed`` or ``image``; docs/sensing.md, "Camera motion").
+        self.motion = cfg.motion_model()
+        #: A fixed view needs no panorama: the memory is the image itself, learnt and compared in place.
+        self._flat = self.motion == "fixed"
+        #: The camera's horizontal field of view ([camera] hfov_deg); each frame's size gives the rest of its model.
+        self.hfov_deg = hfov_deg
         self.canvas: np.ndarray | None = None   # float32 (H, W, 3): the remembered room, by direction
         self.known: np.ndarray | None = None    # uint8 (H, W): 1 where the canvas has been seen
         #: Where the view looks (azimuth, elevation) rad, relative to where the memory began (+ right, + down).
@@ -95,6 +115,9 @@ class HumanSearch:
         self._last_head: Pose | None = None
         #: The moving regions of the last frame (0/1, image pixels).
         self.foreground: np.ndarray | None = None
+        #: The pixels that differ from the memory, before the clean-up closes the body's gaps (0/1, image
+        #: pixels): where a blue pixel is moving (the clean-up would add the blue wall seen between arm and body).
+        self.changed: np.ndarray | None = None
         #: The person's region of the foreground (0/1, image pixels), None when no person was found.
         self.person_mask: np.ndarray | None = None
         #: The memory as the camera sees it now (float32, image pixels), None before the first frame.
@@ -108,23 +131,33 @@ class HumanSearch:
         self._rect = (0, 0, 0, 0)
         self._pano_maps: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._pano_pose: Pose | None = None
+        self._el_maps: dict[float, tuple[float, np.ndarray, np.ndarray]] = {}  # elevation -> (azimuth, maps)
+        self._maps_sphere: Sphere | None = None  # the sphere they were made for
         self._still_frames = 0  # frames since the view last turned
+        self._trusted = 0  # frames in a row turned by the head's pose alone
         self._velocity = np.zeros(2)
         self._prev_grey: np.ndarray | None = None
         self._kernel = np.ones((3, 3), np.uint8)
         self._exclude_kernel = np.ones((7, 7), np.uint8)
+        self.reduce = ColourReduction(cfg.colour_levels)
+        #: Set true to keep the last difference's images in ``stages`` (the report's Fig. 3); off live.
+        self.keep_stages, self.stages = False, None
 
     def reset(self) -> None:
         self.canvas = None
 
     def _start(self, rgb: np.ndarray, head: Pose | None = None) -> None:
         h, w = rgb.shape[:2]
-        if self._sphere is None or (self._sphere.width, self._sphere.height) != (w, h):
-            margin = self.cfg.tilt_memory_margin if self.cfg.follow_view else 0.0
-            self._sphere = Sphere(w, h, self.cfg.camera_hfov_deg, margin, around=self.cfg.follow_view)
-            self._turner = ViewTurn(self._sphere, self.cfg.view_min_points)
-        self.canvas = np.zeros((*self._sphere.shape, 3), np.float32)
-        self.known = np.zeros(self._sphere.shape, np.uint8)
+        if self._flat:
+            shape = (h, w)
+            self._rect, self._inside = (0, 0, w, h), np.ones(shape, np.uint8)
+        else:
+            if self._sphere is None or (self._sphere.width, self._sphere.height) != (w, h):
+                self._sphere = Sphere(CameraModel(self.hfov_deg, w, h), self.cfg.tilt_memory_margin)
+                self._turner = ViewTurn(self._sphere, self.cfg.view_min_points)
+            shape = self._sphere.shape
+        self.canvas = np.zeros((*shape, 3), np.float32)
+        self.known = np.zeros(shape, np.uint8)
         self.pose, self._maps_pose, self._pano_pose = (0.0, 0.0), None, None
         self.rolled_rad = 0.0
         self._tracked = None
@@ -132,8 +165,9 @@ class HumanSearch:
         self._head_offset = None if head is None else -np.array(head, dtype=float)
         self._last_head = head
         self.foreground = np.zeros((h, w), np.uint8)
+        self.changed = self.foreground
         self._velocity = np.zeros(2)
-        self._prev_grey = ViewTurn.grey(rgb)
+        self._prev_grey = None if self._flat else ViewTurn.grey(rgb)
         self._still_frames = 0
         self._look(self.pose)
         self._seed(self._frame_on_panorama(rgb))
@@ -141,14 +175,33 @@ class HumanSearch:
 
     def _look(self, pose: Pose) -> bool:
         """Point the view at ``pose`` (maps made once per pose); False when it would leave the panorama."""
-        if self._maps_pose == pose:
+        if self._maps_pose == pose or self._flat:
             return True
-        maps = self._sphere.view_maps(pose)
+        maps = self._view_maps_at(pose)
         rect = Sphere.footprint(maps)
         if not self._sphere.contains(rect):
             return False
         self._maps_pose, self._view_maps, self._rect = pose, maps, rect
         return True
+
+    def _view_maps_at(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """``Sphere.view_maps``, made once per elevation (the last ``ELEVATIONS_KEPT``): a pan adds the same
+        azimuth to every ray, so the maps at another azimuth are the same maps moved along the panorama's
+        columns (exact)."""
+        key = pose[1]
+        if self._maps_sphere is not self._sphere:
+            self._maps_sphere, self._el_maps = self._sphere, {}
+        cached = self._el_maps.get(key)
+        if cached is None:
+            mx, my = self._sphere.view_maps(pose)
+            if mx.max() - mx.min() > self._sphere.shape[1] / 2:
+                return mx, my  # across the seam at +-pi: not moved whole
+            if len(self._el_maps) >= ELEVATIONS_KEPT:
+                self._el_maps.pop(next(iter(self._el_maps)))  # the oldest made
+            self._el_maps[key] = (pose[0], mx, my)
+            return mx, my
+        a0, mx, my = cached
+        return mx + np.float32(self._sphere.fa * (pose[0] - a0)), my
 
     def _look_or_recentre(self, pose: Pose) -> Pose | None:
         """``_look(pose)``; if that leaves the panorama, turn the panorama about the vertical so ``pose`` looks
@@ -179,6 +232,8 @@ class HumanSearch:
 
     def _panorama_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Where each panorama pixel of the view's footprint lies in the view (made once per pose)."""
+        if self._flat:
+            return None, None, self._inside
         if self._pano_pose != self._maps_pose:
             self._pano_maps = self._sphere.panorama_maps(self._maps_pose, self._rect)
             self._pano_pose = self._maps_pose
@@ -189,10 +244,15 @@ class HumanSearch:
         return array[y0:y1, x0:x1]
 
     def _frame_on_panorama(self, rgb: np.ndarray) -> np.ndarray:
+        if self._flat:
+            return rgb
         mx, my, _ = self._panorama_maps()
         return cv2.remap(rgb, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
 
     def _render(self) -> np.ndarray:
+        """The memory as the camera sees it now (a fixed view's memory is the image itself, not a copy)."""
+        if self._flat:
+            return self.canvas
         return cv2.remap(self.canvas, *self._view_maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     def _memory_grey(self) -> np.ndarray:
@@ -201,6 +261,8 @@ class HumanSearch:
 
     def _seen_in_view(self) -> np.ndarray:
         """1 where the view at the current maps' pose looks at something the memory has seen."""
+        if self._flat:
+            return self.known
         return cv2.remap(self.known, *self._view_maps, cv2.INTER_NEAREST)
 
     def _seed(self, frame_p: np.ndarray, near: np.ndarray | None = None) -> None:
@@ -210,7 +272,8 @@ class HumanSearch:
         known = self._region(self.known)
         unseen = (known == 0) & (inside > 0)
         if near is not None and unseen.any():
-            near_p = cv2.remap(near, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            near_p = near if self._flat else cv2.remap(near, mx, my, cv2.INTER_NEAREST,
+                                                       borderMode=cv2.BORDER_CONSTANT, borderValue=0)
             unseen &= near_p == 0
         if unseen.any():
             self._region(self.canvas)[unseen] = frame_p[unseen]
@@ -226,8 +289,8 @@ class HumanSearch:
         """
         self.view_turn = (0.0, 0.0)
         self.unsure = self._refined = False
-        if not self.cfg.follow_view:
-            return True
+        if self._flat:
+            return True  # nothing moves a fixed camera's view
         prior, head_still = None, False
         if head is not None:
             if self._head_offset is None:
@@ -238,12 +301,19 @@ class HumanSearch:
             self._last_head = head
         head_moved = prior is not None and \
             np.hypot(prior[0] - self.pose[0], prior[1] - self.pose[1]) * self._sphere.f > HEAD_MOVED_PX
-        if self._still_frames >= STILL_AFTER and self._still_frames % STILL_CHECK_EVERY and not head_moved:
+        every = HEAD_STILL_CHECK_EVERY if head_still else STILL_CHECK_EVERY
+        if self._still_frames >= STILL_AFTER and self._still_frames % every and not head_moved:
             # A still view is checked every few frames only: the fit is against the memory, so a turn
             # that starts between two checks is caught whole at the next one (deep pyramid).
             self._still_frames += 1
             self._prev_grey = grey
             return True
+        if prior is not None and self._trusted < HEAD_TRUST_CHECK_EVERY - 1 and \
+                np.hypot(prior[0] - self.pose[0], prior[1] - self.pose[1]) * self._sphere.f < HEAD_TRUST_PX:
+            # A small move of the head (following the person): its servos' pose, checked on the image
+            # every few frames like a still view.
+            return self._take_head_pose(prior, grey)
+        self._trusted = 0
         guess = prior if prior is not None else (self.pose[0] + self._velocity[0], self.pose[1] + self._velocity[1])
         predicted = self._look_or_recentre(guess)
         if predicted is None:
@@ -277,6 +347,8 @@ class HumanSearch:
                             and not (self._refined and self.match >= MATCH_SURE))
         if weak and prior is not None:
             new = predicted  # the image barely tells: the head's servos know better
+        if self.motion == "image" and self._still_explains(new, predicted, grey):
+            new = self.pose
         if np.hypot(new[0] - self.pose[0], new[1] - self.pose[1]) * self._sphere.f < STILL_PX:
             self._still_frames += 1
             new = self.pose  # too small to matter: keep the maps
@@ -295,12 +367,46 @@ class HumanSearch:
             self._head_offset += HEAD_OFFSET_RATE * (np.array(new) - np.array(head) - self._head_offset)
         return True
 
+    def _still_explains(self, turned: Pose, predicted: Pose, grey: np.ndarray) -> bool:
+        """With nothing but the image to tell by, a turn that starts is taken only when it explains the frame
+        clearly better than no turn: it must mend ``TURN_EXPLAINS`` times the pixels it breaks. A person
+        walking over a still room differs from the memory at either pose, and following them breaks the
+        room's edges; a turn of the room mends them."""
+        f = self._sphere.f
+        if np.hypot(*self._velocity) * f >= STILL_PX or \
+                np.hypot(turned[0] - self.pose[0], turned[1] - self.pose[1]) * f < REGION_CHECK_PX:
+            return False  # the view was turning already, or too small a turn to matter
+        differ, seen = [], None
+        for pose in (self.pose, turned):
+            if not self._look(pose):
+                return False
+            differ.append((cv2.absdiff(self._memory_grey(), grey) > self.cfg.difference_threshold).view(np.uint8))
+            seen = self._seen_in_view() if seen is None else seen & self._seen_in_view()
+        # Over what the memory has seen at both poses (a turn brings unseen room in at one edge), and only the
+        # pixels one pose explains and the other does not (a person differs from the memory at both).
+        mended = cv2.countNonZero(differ[0] & (1 - differ[1]) & seen)
+        broken = cv2.countNonZero(differ[1] & (1 - differ[0]) & seen)
+        return mended < TURN_EXPLAINS * broken or mended == 0
+
+    def _take_head_pose(self, prior: Pose, grey: np.ndarray) -> bool:
+        """Turn the view to the head's pose (plus the learnt offset) without asking the image."""
+        new = self._look_or_recentre(prior)
+        if new is None:
+            return False
+        self._velocity = np.array(new) - np.array(self.pose)
+        self.pose, self._prev_grey = new, grey
+        self.view_turn = (float(self._velocity[0]), float(self._velocity[1]))
+        self._still_frames = 0
+        self._trusted += 1
+        return True
+
     def _refine(self, pose: Pose, grey: np.ndarray, keep: np.ndarray) -> Pose:
         """Align the memory rendered at ``pose`` with the frame, every pixel of the room at once (ECC), twice.
 
         Only a correction of up to ``REFINE_PX`` is taken: along a bare edge ECC may slide anywhere.
         """
         start, self._refined = pose, False
+        strong = self._turner.points >= UNSURE_POINTS * self.cfg.view_min_points
         for _ in range(2):
             if not self._look(pose):
                 return start
@@ -314,7 +420,7 @@ class HumanSearch:
             pose = (pose[0] - dx / (f * max(np.cos(pose[1]), 0.3)), pose[1] - dy / f)
             if np.hypot(dx, dy) < 0.05:
                 break
-        if np.hypot(pose[0] - start[0], pose[1] - start[1]) * self._sphere.f > REFINE_PX:
+        if np.hypot(pose[0] - start[0], pose[1] - start[1]) * self._sphere.f > (STRONG_REFINE_PX if strong else REFINE_PX):
             return start
         self._refined = True
         return pose
@@ -322,15 +428,18 @@ class HumanSearch:
     def update(self, rgb: np.ndarray, head: Pose | None = None) -> Person | None:
         """Compare with the long-term memory, then let the memory learn from this frame.
 
-        ``head`` (azimuth, elevation) rad: where the head's servos say the camera looked, if known.
+        ``head`` (azimuth, elevation) rad: where the head's servos say the camera looked, if known
+        (used by the ``head`` camera motion model only).
         """
+        if self.motion != "head":
+            head = None
         person, self.person_mask = self.person_mask, None
         if self.canvas is None or self.foreground.shape != rgb.shape[:2]:
             self._start(rgb, head)
             return None
-        grey = ViewTurn.grey(rgb)
+        grey = None if self._flat else ViewTurn.grey(rgb)
         # Where the person tracked last frame may be now (None: nobody tracked), made once for this frame.
-        near = None if self._tracked is None else self._box_mask(self._tracked.bbox, grey.shape)
+        near = None if self._tracked is None else self._box_mask(self._tracked.bbox, rgb.shape[:2])
         if not self._follow_view(grey, person, head, near):
             return self._relearn(rgb, head)
         frame_p = None if self.unsure else self._frame_on_panorama(rgb)
@@ -342,6 +451,7 @@ class HumanSearch:
         self._follow_light(rgb, background, seen if near is None else seen & (1 - near))
         # Only what the memory has seen can differ from it (not seeded: an unsure frame, or near the person).
         fg = self._difference(rgb, background) & seen
+        self.changed = self.changed & seen
         if self._changed_all_over(fg, near):
             # The whole view changed at once (a jump the turn did not explain, the light switched): start over.
             return self._relearn(rgb, head)
@@ -383,8 +493,8 @@ class HumanSearch:
         changed = cv2.countNonZero(fg)
         if changed <= self.cfg.relearn_fraction * fg.size:
             return False
-        if near is None or not self.cfg.follow_view:
-            return True  # a memory that does not follow the view has only the restart to follow a moved camera
+        if near is None:
+            return True
         away = 1 - near
         area = cv2.countNonZero(away)
         if area < RELEARN_AWAY_MIN * fg.size:
@@ -393,12 +503,16 @@ class HumanSearch:
 
     def _difference(self, rgb: np.ndarray, background: np.ndarray) -> np.ndarray:
         """Pixels further than the threshold from every memory value around them (3x3: resampling, sub-pixel turns)."""
-        bg = cv2.convertScaleAbs(background)
+        # Frame and memory in the same reduced colours (paper Fig. 3 B; the frame as is with colour_levels off).
+        rgb, bg = self.reduce(rgb), self.reduce(cv2.convertScaleAbs(background))
         lo, hi = cv2.erode(bg, self._kernel), cv2.dilate(bg, self._kernel)
         diff = cv2.max(cv2.subtract(lo, rgb), cv2.subtract(rgb, hi))
         r, g, b = cv2.split(diff)
         diff = cv2.max(cv2.max(r, g), b)
+        if self.keep_stages:
+            self.stages = {"reduced": rgb, "memory": bg, "difference": diff}
         _, fg = cv2.threshold(diff, self.cfg.difference_threshold, 1, cv2.THRESH_BINARY)
+        self.changed = fg
         fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, self._kernel)   # speckle away
         return cv2.morphologyEx(fg, cv2.MORPH_CLOSE, self._kernel, iterations=2)  # close the body's gaps
 
@@ -435,14 +549,16 @@ class HumanSearch:
         bg_s = background[::4, ::4].sum(axis=-1).ravel()[sel] + 1.0
         gain = float(np.median(frame_s / bg_s))
         if abs(gain - 1.0) > self.GAIN_DEADBAND:
-            for image in (background, self.canvas):
+            # A fixed view's memory is the image it renders to: scale it once.
+            for image in (background,) if background is self.canvas else (background, self.canvas):
                 image *= gain
                 np.minimum(image, 255.0, out=image)
 
     def _learn(self, frame_p: np.ndarray, fg: np.ndarray) -> None:
         """Selective running average: rate ``background_rate`` on background, ``foreground_rate`` on people."""
         mx, my, inside = self._panorama_maps()
-        fg_p = cv2.remap(fg, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=1)
+        fg_p = fg if self._flat else cv2.remap(fg, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                                               borderValue=1)
         region = self._region(self.canvas)
         cv2.accumulateWeighted(frame_p, region, self.cfg.background_rate, mask=(1 - fg_p) & inside)
         if self.cfg.foreground_rate > 0:

@@ -26,8 +26,6 @@ from sensing_cpu.stats import StageTimer
 
 log = logging.getLogger("hubot.sensing")
 READ_TIMEOUT_S = 0.2
-#: Camera sources that ride on the robot's head (a video file's frames are not the live head's).
-HEAD_CAMERAS = ("sim", "device")
 
 
 class Sensing:
@@ -41,7 +39,7 @@ class Sensing:
         stack.callback(self.session.close)
         ctx = SourceContext(cfg.sensing, self.session, self.keys.sim_camera, self.inbox)
         self.source = stack.enter_context(open_source(cfg.sensing.camera, ctx))
-        self.pipeline = SensingPipeline(cfg.sensing, cfg.ssga1)
+        self.pipeline = SensingPipeline(cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg)
         self.timer = StageTimer()
         self.human_pub = self.session.declare_publisher(self.keys.sensing_human)
         self.hand_pub = self.session.declare_publisher(self.keys.sensing_hand)
@@ -50,7 +48,8 @@ class Sensing:
         self.token = self.session.liveliness().declare_token(self.keys.alive("sensing"))
         self.camera_ok = True
         self.head = HeadPrior(cfg.sensing.head_pose_lag_s)
-        if cfg.sensing.use_head_pose and cfg.sensing.camera.partition(":")[0] in HEAD_CAMERAS:
+        # The head's servo pose moves the view only under the ``head`` camera motion model.
+        if self.pipeline.human.motion == "head":
             self.inbox.subscribe(self.session, self.keys.motion_head, HeadPose.decode, self.head.add)
 
     def state(self) -> SensingState:
@@ -59,7 +58,8 @@ class Sensing:
         human = self.pipeline.human
         return SensingState(camera=self.cfg.sensing.camera, camera_ok=ok, frames=frames, fps=fps,
                             drops=self.source.drops, stage_ms=stage_ms, rejected_messages=self.inbox.total_rejected,
-                            detail={"source": self.source.describe(), "background_relearns": human.relearns,
+                            detail={"source": self.source.describe(), "camera_motion": human.motion,
+                                    "background_relearns": human.relearns,
                                     "background_recentres": human.recentres, "unsure_frames": human.unsure_frames,
                                     "head_poses": self.head.received},
                             stamp=time.time())
@@ -68,7 +68,7 @@ class Sensing:
         query.reply(self.keys.sensing_state, self.state().encode())
 
     def run(self) -> None:
-        log.info("sensing from camera %r", self.cfg.sensing.camera)
+        log.info("sensing from camera %r, camera motion %r", self.cfg.sensing.camera, self.pipeline.human.motion)
         while not self.stop.is_set():
             beat()  # the service manager's watchdog: fed while this loop runs
             frame = self.source.read(READ_TIMEOUT_S)

@@ -4,14 +4,17 @@ The head turns the camera about its axes (pan about the vertical, then tilt), so
 the panorama seen through one rotation, whatever the pan, the tilt or the place in the 60 deg
 view; a flat or cylindrical memory shifted by a translation tears at the edges once the head
 tilts. A *pose* (azimuth, elevation) in rad is where the optical axis points, + right and + down
-in image terms, relative to where the memory began. Pixel coordinates follow OpenCV (the centre
-of pixel j is j); the camera's few cm off the head's axes are left out.
+in image terms, relative to where the memory began. The view's pixels map to rays through the
+shared pinhole (``common.camera.CameraModel``, OpenCV pixels: the centre of pixel j is j); the
+camera's few cm off the head's axes are left out.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from common.camera import CameraModel
 
 Pose = tuple[float, float]
 
@@ -26,16 +29,17 @@ def rotation(pose: Pose) -> np.ndarray:
 
 
 class Sphere:
-    """Maps between a ``width`` x ``height`` view at a pose and a panorama ``margin`` view heights taller each side.
+    """Maps between the view of ``camera`` at a pose and a panorama ``margin`` view heights taller each side.
 
     ``around``: the panorama covers the whole circle of azimuth (its columns are a whole turn, so
     rolling it is an exact turn of the room); else it is ``margin`` view widths wider each side.
     """
 
-    def __init__(self, width: int, height: int, hfov_deg: float, margin: float, around: bool = True) -> None:
+    def __init__(self, camera: CameraModel, margin: float, around: bool = True) -> None:
+        self.camera = camera
+        width, height = camera.width_px, camera.height_px
         self.width, self.height = width, height
-        self.f = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
-        self.cx, self.cy = width / 2.0, height / 2.0
+        self.f, self.cx, self.cy = camera.focal_px, camera.cx, camera.cy
         my = int(margin * height)
         columns = int(round(2.0 * math.pi * self.f)) if around else width + 2 * int(margin * width)
         self.around = around
@@ -46,6 +50,7 @@ class Sphere:
         self._centre = (self.shape[1] / 2.0, self.shape[0] / 2.0)  # panorama coordinates of pose (0, 0)
         j, i = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
         self._rays = self.rays(np.stack([j, i], axis=-1))  # (h, w, 3) camera rays of the view's pixels
+        self._rays32 = self._rays.astype(np.float32)
         az = (np.arange(self.shape[1]) + 0.5 - self._centre[0]) / self.fa
         el = (np.arange(self.shape[0]) + 0.5 - self._centre[1]) / self.f
         # (rows, columns, 3) room rays of the panorama's pixels, float32: made once.
@@ -54,24 +59,20 @@ class Sphere:
                                np.cos(el)[:, None] * np.cos(az)[None, :]], axis=-1).astype(np.float32)
 
     def rays(self, uv: np.ndarray) -> np.ndarray:
-        """Camera-frame rays (..., 3) through image points (..., 2)."""
-        x = (uv[..., 0] + 0.5 - self.cx) / self.f
-        y = (uv[..., 1] + 0.5 - self.cy) / self.f
-        return np.stack([x, y, np.ones_like(x)], axis=-1)
+        """Camera-frame rays (..., 3) through image points (..., 2): the camera model's."""
+        return self.camera.rays(uv)
 
     def project(self, rays_cam: np.ndarray) -> np.ndarray:
-        """Image points (..., 2) of camera-frame rays (..., 3) in front of the camera."""
-        z = np.maximum(rays_cam[..., 2], 1e-6)
-        return np.stack([self.cx + self.f * rays_cam[..., 0] / z - 0.5,
-                         self.cy + self.f * rays_cam[..., 1] / z - 0.5], axis=-1)
+        """Image points (..., 2) of camera-frame rays (..., 3) in front of the camera: the camera model's."""
+        return self.camera.project(rays_cam)
 
     def view_maps(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
         """For each view pixel, where in the panorama it looks (x, y maps for ``cv2.remap``)."""
-        w = self._rays @ rotation(pose).T
-        az = np.arctan2(w[..., 0], w[..., 2])
-        el = np.arctan2(w[..., 1], np.hypot(w[..., 0], w[..., 2]))
-        return ((self._centre[0] + self.fa * az - 0.5).astype(np.float32),
-                (self._centre[1] + self.f * el - 0.5).astype(np.float32))
+        w = self._rays32 @ rotation(pose).T.astype(np.float32)  # float32: 6e-5 px off float64, 2.5x faster
+        x, y, z = w[..., 0], w[..., 1], w[..., 2]
+        az = np.arctan2(x, z)
+        el = np.arctan2(y, np.sqrt(x * x + z * z))
+        return ((self._centre[0] - 0.5) + np.float32(self.fa) * az, (self._centre[1] - 0.5) + np.float32(self.f) * el)
 
     @staticmethod
     def footprint(maps: tuple[np.ndarray, np.ndarray]) -> tuple[int, int, int, int]:

@@ -20,6 +20,10 @@ MAX_POINTS = 80
 #: Corners down to this fraction of the strongest: the room's faint ones count beside a textured person.
 CORNER_QUALITY = 0.001
 _STEP_RAD = 1e-4  # numeric derivative of the projection by each angle
+#: The view is split into this grid of cells (columns, rows) to tell how much of it a motion spans.
+GRID = (4, 3)
+#: A fitted turn this far (px) from the prediction is checked against a region moving over a still view.
+REGION_CHECK_PX = 2.0
 
 
 def _project_from(sphere: Sphere, rays_room: np.ndarray, pose: Pose) -> np.ndarray:
@@ -83,12 +87,35 @@ class ViewTurn:
             ok = status.ravel() == 1
             if ok.sum() < self.min_points:
                 continue
-            fit = fit_pose(self.sphere, pts.reshape(-1, 2)[ok].astype(np.float64), pose,
-                           moved.reshape(-1, 2)[ok].astype(np.float64), self.min_points)
+            a, b = pts.reshape(-1, 2)[ok].astype(np.float64), moved.reshape(-1, 2)[ok].astype(np.float64)
+            fit = fit_pose(self.sphere, a, pose, b, self.min_points)
             if fit is not None:
                 self.points = fit[1]
-                return fit[0]
+                return self._region_or_turn(a, b, pose, fit[0])
         return None
+
+    def _cells(self, pts: np.ndarray) -> int:
+        """How many cells of the view's ``GRID`` the points fall in."""
+        cols = np.clip((pts[:, 0] * GRID[0] / self.sphere.width).astype(int), 0, GRID[0] - 1)
+        rows = np.clip((pts[:, 1] * GRID[1] / self.sphere.height).astype(int), 0, GRID[1] - 1)
+        return len(np.unique(rows * GRID[0] + cols))
+
+    def _region_or_turn(self, pts_a: np.ndarray, pts_b: np.ndarray, predicted: Pose, fitted: Pose) -> Pose:
+        """The predicted pose when the points that agree with it span at least as much of the view as the
+        fitted turn's: one region moving over a still background is a person walking, not the view turning."""
+        apart_px = np.hypot(fitted[0] - predicted[0], fitted[1] - predicted[1]) * self.sphere.f
+        if apart_px < REGION_CHECK_PX:
+            return fitted  # a correction, not a different story
+        tol = min(AGREE_PX, apart_px / 2)  # no point agrees with both
+        rays = self.sphere.rays(pts_a) @ rotation(predicted).T
+        turned = np.hypot(*(pts_b - _project_from(self.sphere, rays, fitted)).T) <= tol
+        still = (np.hypot(*(pts_b - pts_a).T) <= tol) & ~turned
+        if np.count_nonzero(still) < self.min_points:
+            return fitted
+        if self._cells(pts_a[still]) >= self._cells(pts_a[turned]):
+            self.points = int(np.count_nonzero(still))
+            return predicted
+        return fitted
 
 
 #: Dense refinement: ECC's stopping rule (iterations, change in px) and its smoothing.

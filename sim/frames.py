@@ -6,11 +6,12 @@ through the view, a bar passing in front of the glove, motion blur, and a head t
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 import pybullet as p
 
+from common.config.camera import CameraConfig
 from common.config.sim import SimConfig
 from sim import room
 from sim.robot import SimRobot
@@ -70,8 +71,8 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
                     brightness: Callable[[int], float] | None = None,
                     blue_object: bool = False, passer: bool = False, blur_subframes: int = 1,
                     blue_follower: bool = False, noise_std: float = 0.0,
-                    head: HeadPath | None = None,
-                    **overrides: Any) -> Iterator[tuple[int, np.ndarray, dict[str, Any]]]:
+                    head: HeadPath | None = None, hfov_deg: float = CameraConfig.hfov_deg,
+                    extras: Sequence[Any] = (), **overrides: Any) -> Iterator[tuple[int, np.ndarray, dict[str, Any]]]:
     """Yield (frame, image, truth) at the camera rate; ``occlude(i)``/``brightness(i)`` vary the scene per frame.
 
     ``blue_object``: a glove-sized blue ball moving through the view (truth["blue_object"]);
@@ -80,7 +81,10 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
     per pixel and channel with that standard deviation (0-255 scale, seeded by the frame number);
     ``passer``: a grey bar crossing in front of the glove; ``blur_subframes`` > 1: each image is
     the mean of that many renders spread over one frame period, centred on the frame time (the
-    truth is at the frame time); ``head(t_s) -> (pan, tilt)`` rad moves the head camera.
+    truth is at the frame time); ``head(t_s) -> (pan, tilt)`` rad moves the head camera;
+    ``hfov_deg``: its field of view ([camera] hfov_deg).
+    ``extras``: scene props (``sim/scenes.py``), each ``build(world)`` once, ``place(t_s, world)`` before every
+    render and ``add_truth(truth, world)`` after the frame time's render (from ``world.seg``).
     ``overrides`` replace SimConfig fields (e.g. ``distractor=True``, ``camera_width=320``).
     """
     if overrides:
@@ -91,8 +95,10 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
         raise ValueError(f"noise_std must be >= 0, got {noise_std}")
     client = p.connect(p.DIRECT)
     try:
-        world = World(client, SimRobot(client), cfg)
+        world = World(client, SimRobot(client), cfg, hfov_deg)
         props = _Props(client, blue_object, passer, blue_follower)
+        for extra in extras:
+            extra.build(world)
         period_s = 1.0 / cfg.camera_rate_hz
         offsets = (np.arange(blur_subframes) - (blur_subframes - 1) / 2) * period_s / blur_subframes
         centre = int(np.argmin(np.abs(offsets)))
@@ -106,10 +112,14 @@ def render_sequence(cfg: SimConfig, n_frames: int, *, start_s: float = 0.0,
             for k, dt in enumerate(offsets):
                 world.step(t_s + dt)
                 props.place(t_s + dt, world)
+                for extra in extras:
+                    extra.place(t_s + dt, world)
                 _set_head(world, head, t_s + dt)
                 image, sub_truth = world.render()
                 if k == centre:
                     truth = dict(sub_truth, frame=i, blue_object=props.blue_truth(world), head=head(t_s) if head else None)
+                    for extra in extras:
+                        extra.add_truth(truth, world)
                 acc = image.astype(np.float32) if acc is None else acc + image
             if blur_subframes > 1:
                 image = np.rint(acc / blur_subframes).astype(np.uint8)

@@ -1,27 +1,33 @@
-"""The robot's head camera: TinyRenderer images from the camera link's pose, and the same projection for truth."""
-from __future__ import annotations
+"""The robot's head camera: TinyRenderer images from the camera link's pose, and the same projection for truth.
 
-import math
+The lens is the shared ``common.camera.CameraModel``; the PyBullet matrices are built from it,
+and ``project`` agrees with the model's pinhole up to TinyRenderer's pixel grid (``RENDER_OFFSET_PX``).
+"""
+from __future__ import annotations
 
 import numpy as np
 import pybullet as p
 
+from common.camera import CameraModel
 from sim.robot import SimRobot
 
 NEAR_M, FAR_M = 0.03, 12.0
+#: Where ``project`` puts a point (continuous pixels: pixel j spans [j, j+1)) minus where the
+#: model's pinhole does (``CameraModel.project`` + 0.5): TinyRenderer centres pixel column j at
+#: (ndc_x + 1) W / 2 and row r at (1 - ndc_y) H / 2 - 1, half a pixel right of and above the model's.
+RENDER_OFFSET_PX = (0.5, -0.5)
 
 
 class HeadCamera:
     """Renders what the camera link sees (x forward, z up in the link frame); projects world points to pixels."""
 
-    def __init__(self, client: int, robot: SimRobot, width: int, height: int, hfov_deg: float) -> None:
-        self.client, self.robot = client, robot
-        self.width, self.height = width, height
+    def __init__(self, client: int, robot: SimRobot, model: CameraModel) -> None:
+        self.client, self.robot, self.model = client, robot, model
+        self.width, self.height = model.width_px, model.height_px
         self.link = robot.link_index["camera_link"]
-        aspect = width / height
-        self.vfov_deg = math.degrees(2.0 * math.atan(math.tan(math.radians(hfov_deg) / 2.0) / aspect))
-        self.focal_px = (height / 2.0) / math.tan(math.radians(self.vfov_deg) / 2.0)
-        self.proj = p.computeProjectionMatrixFOV(self.vfov_deg, aspect, NEAR_M, FAR_M, physicsClientId=client)
+        self.vfov_deg, self.focal_px = model.vfov_deg, model.focal_px
+        self.proj = p.computeProjectionMatrixFOV(self.vfov_deg, self.width / self.height, NEAR_M, FAR_M,
+                                                 physicsClientId=client)
         self._proj_m = np.array(self.proj, dtype=float).reshape(4, 4).T
         self.view = None
         self._view_m = np.eye(4)

@@ -39,7 +39,7 @@ class Sim:
         self.world = None
         if cfg.sim.camera_enabled:
             from sim.world import World  # the room, the person and the head camera
-            self.world = World(self.client, self.robot, cfg.sim)
+            self.world = World(self.client, self.robot, cfg.sim, cfg.camera.hfov_deg)
         self.bank = ServoBank(cfg.can.watchdog_timeout_ms / 1000.0)
         self.bus = open_bus(cfg.can)
         stack.callback(self.bus.shutdown)

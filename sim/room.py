@@ -71,7 +71,7 @@ PASSER_HALF_M = (0.01, 0.02, 0.5)
 
 
 def triangle(t_s: float, period_s: float) -> float:
-    """A triangle wave in [-1, 1] with the given period (0 at t = 0, rising)."""
+    """A triangle wave in [-1, 1] with the given period (-1 at t = 0, rising)."""
     x = (t_s / period_s) % 1.0
     return 4 * x - 1 if x < 0.5 else 3 - 4 * x
 

@@ -7,8 +7,10 @@ cycles through the gesture list for as long as the sim runs.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -82,6 +84,12 @@ class Script:
         self.segments = [Segment(t0, t0 + walk_s, np.array([REST, REST]), "walk", None, self.start_xy, self.spot_xy)]
         if t0 > 0:
             self.segments.insert(0, Segment(0.0, t0, np.array([REST, REST]), "absent", None, self.start_xy, self.start_xy))
+        #: When the person first stands still at their spot (s): the walk-in's end.
+        self.stop_s = t0 + walk_s
+        #: Optional ``sway(s) -> (dx, dy)`` m added to where the person stands, ``s`` seconds after ``stop_s``
+        #: (0 at s = 0): the person walks about while drawing (``sim/scenes.py``); off once they leave.
+        self.sway: Callable[[float], np.ndarray] | None = None
+        self.leave_s = math.inf  # when the person sets off to leave (``leave``)
         self.next_gesture = 0
 
     def _entry(self) -> tuple[np.ndarray, np.ndarray]:
@@ -167,4 +175,32 @@ class Script:
 
     def person_xy(self, t_s: float) -> np.ndarray:
         """Where the person stands at ``t_s`` (world x, y in m)."""
-        return self.segment(t_s).base_at(t_s)
+        xy = self.segment(t_s).base_at(t_s)
+        if self.sway is not None and self.stop_s <= t_s < self.leave_s:
+            xy = xy + np.asarray(self.sway(t_s - self.stop_s), dtype=float)
+        return xy
+
+    def moving(self, t_s: float) -> bool:
+        """True while the person's feet move (walking in, stepping, swaying, leaving)."""
+        if self.segment(t_s).kind in ("walk", "step"):
+            return True
+        if self.sway is None or not self.stop_s <= t_s < self.leave_s:
+            return False
+        s = t_s - self.stop_s
+        return float(np.linalg.norm(np.subtract(self.sway(s + 0.05), self.sway(s - 0.05)))) > 0.002
+
+    def leave(self, after_s: float, to_xy: tuple[float, float]) -> float:
+        """At the first pause from ``after_s`` on (the hand is down), the person walks to ``to_xy`` (world x, y m;
+        out of view) and is gone for good. Returns when they set off (s)."""
+        t = after_s
+        while (seg := self.segment(t)).kind != "pause" or seg.t0_s < after_s:
+            t = seg.t1_s + 1e-6
+        here = self.person_xy(seg.t0_s)
+        self.leave_s = seg.t0_s
+        there = np.asarray(to_xy, dtype=float)
+        walk_s = float(np.linalg.norm(there - here)) / self.cfg.person_walk_speed_m_s
+        del self.segments[self.segments.index(seg):]
+        rest = np.array([REST, REST])
+        self.segments += [Segment(self.leave_s, self.leave_s + walk_s, rest, "walk", None, here, there),
+                          Segment(self.leave_s + walk_s, math.inf, rest, "absent", None, there, there)]
+        return self.leave_s

@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
+from common.camera import CameraModel
+from common.config.camera import CameraConfig
 from common.config.sim import SimConfig
 from sim.head_camera import HeadCamera
 from sim.person import GLOVE_RADIUS_M, PersonBody
@@ -25,11 +27,14 @@ OCCLUDER_HALF_M = 0.03
 
 
 class World:
-    """Room, person and head camera in one PyBullet client (seeded by ``cfg.seed``)."""
+    """Room, person and head camera in one PyBullet client (seeded by ``cfg.seed``).
 
-    def __init__(self, client: int, robot: SimRobot, cfg: SimConfig) -> None:
+    ``hfov_deg``: the head camera's horizontal field of view, [camera] hfov_deg.
+    """
+
+    def __init__(self, client: int, robot: SimRobot, cfg: SimConfig, hfov_deg: float = CameraConfig.hfov_deg) -> None:
         self.client, self.robot, self.cfg = client, robot, cfg
-        self.camera = HeadCamera(client, robot, cfg.camera_width, cfg.camera_height, cfg.camera_fov_deg)
+        self.camera = HeadCamera(client, robot, CameraModel(hfov_deg, cfg.camera_width, cfg.camera_height))
         self.room = build_room(client, clutter=cfg.clutter, distractor=cfg.distractor)
         self.person = PersonBody(client) if cfg.person_enabled else None
         self.script = Script(cfg)
@@ -39,10 +44,13 @@ class World:
         self.t_s = 0.0
         self.state = "absent"
         ids = self.person.ids if self.person else set()
-        self._person_lut = np.zeros(max(ids | {0}) + 2, dtype=bool)
+        # One False past the last id: bodies made after the person (scene props) clip onto it, not onto the person.
+        self._person_lut = np.zeros(max(ids | {0}) + 3, dtype=bool)
         for i in ids:
             self._person_lut[i + 1] = True  # index seg + 1, so "nothing" (-1) maps to 0
         self._glove_id = self.person.glove if self.person else -2
+        #: The segmentation mask of the last render (body unique ids, -1 for nothing): scene props' truth.
+        self.seg: np.ndarray | None = None
 
     def step(self, sim_time_s: float) -> None:
         """Called every physics step: remember the time only (the bodies move in ``render``)."""
@@ -63,11 +71,11 @@ class World:
         if seg.kind == "absent":
             self.person.hide()
             return None
-        xy = seg.base_at(self.t_s)
+        xy = self.script.person_xy(self.t_s)
         # The person faces the robot from the spot they stand on or walk to (so the default walk-in,
         # to the spot straight ahead, is a sideways walk facing the robot).
         yaw = float(np.arctan2(seg.base1[1], seg.base1[0]))
-        self.person.pose((float(xy[0]), float(xy[1])), seg.at(self.t_s), self.t_s, seg.kind in ("walk", "step"), yaw)
+        self.person.pose((float(xy[0]), float(xy[1])), seg.at(self.t_s), self.t_s, self.script.moving(self.t_s), yaw)
         if seg.kind == "gesture":
             return {"name": seg.gesture, "phase": round(seg.phase(self.t_s), 4)}
         return None
@@ -89,6 +97,7 @@ class World:
         self.camera.update_pose()
         self._place_occluder()
         rgb, seg = self.camera.render()
+        self.seg = seg
         if self.brightness != 1.0:
             rgb = np.clip(rgb.astype(np.float32) * self.brightness, 0, 255).astype(np.uint8)
         return rgb, {"glove": self._glove_truth(seg), "person_bbox": self._person_bbox(seg), "gesture": gesture,

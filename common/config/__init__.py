@@ -20,6 +20,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 from common.config.behaviour import BehaviourConfig
+from common.config.camera import CameraConfig
 from common.config.demo import DemoConfig
 from common.config.learning import FsnnConfig, SegmentationConfig, SomConfig, Ssga2Config
 from common.config.motion import MotionConfig
@@ -28,6 +29,7 @@ from common.config.network import CanConfig, ZenohConfig
 from common.config.perception import SensingConfig, Ssga1Config
 from common.config.sim import SimConfig
 from common.config.supervise import SuperviseConfig
+from common.config.view import ViewConfig
 from common.errors import ConfigError
 
 ENV_PREFIX = "HUBOT_"
@@ -40,6 +42,7 @@ class Config:
 
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     can: CanConfig = field(default_factory=CanConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     sensing: SensingConfig = field(default_factory=SensingConfig)
     ssga1: Ssga1Config = field(default_factory=Ssga1Config)
@@ -52,9 +55,20 @@ class Config:
     ssga2: Ssga2Config = field(default_factory=Ssga2Config)
     supervise: SuperviseConfig = field(default_factory=SuperviseConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
+    view: ViewConfig = field(default_factory=ViewConfig)
 
 
 SECTIONS: dict[str, type] = {f.name: f.default_factory().__class__ for f in dataclasses.fields(Config)}  # type: ignore[misc]
+
+#: Keys that moved to another section or name, (section, old key) -> "section.key" now (then maybe a
+#: hint): an old config file is refused with a line naming the new key, not with a bare "unknown key".
+MOVED_KEYS: dict[tuple[str, str], str] = {
+    ("sensing", "camera_hfov_deg"): "camera.hfov_deg",
+    ("search", "camera_hfov_deg"): "camera.hfov_deg",
+    ("sim", "camera_fov_deg"): "camera.hfov_deg",
+    ("sensing", "follow_view"): 'sensing.camera_motion ("fixed" for false; "head" or "image" for true)',
+    ("sensing", "use_head_pose"): 'sensing.camera_motion ("head" uses the head\'s pose; "image" leaves it out)',
+}
 
 
 def parse_value(raw: str) -> Any:
@@ -81,6 +95,8 @@ def _merge(tree: dict[str, dict[str, Any]], updates: Mapping[str, Any], origin: 
             raise ConfigError(f"config {origin}: [{section}] must be a table, got {values!r}")
         known = {f.name for f in dataclasses.fields(SECTIONS[section])}
         for key, value in values.items():
+            if (section, key) in MOVED_KEYS:
+                raise ConfigError(f"config {origin}: {section}.{key} moved to {MOVED_KEYS[section, key]}")
             if key not in known:
                 raise ConfigError(f"config {origin}: unknown key [{section}] {key}; keys are: {', '.join(sorted(known))}")
             tree.setdefault(section, {})[key] = value

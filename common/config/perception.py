@@ -6,6 +6,9 @@ from dataclasses import dataclass
 from common.config import _fields as f
 
 CAMERA_KINDS = ("sim", "file", "device", "mcap")
+CAMERA_MOTIONS = ("auto", "head", "fixed", "image")
+#: The camera motion model ``auto`` picks for each kind of camera source.
+AUTO_MOTION = {"sim": "head", "mcap": "image", "file": "fixed", "device": "fixed"}
 
 
 @dataclass
@@ -21,6 +24,9 @@ class SensingConfig:
     #: Resize every frame to this size before processing (0 = keep what the source delivers).
     frame_width: int = 0
     frame_height: int = 0
+    #: Human search, the glove's blob and SSGA-1 run on the frame reduced by a whole factor to at most
+    #: this width (px; the paper's 160x120); the glove's centre is refined at full resolution (0: no reduction).
+    process_width: int = 160
     #: No frame for this long: the camera is reported as not delivering (camera_ok=false).
     camera_timeout_s: float = 2.0
     # --- blue glove, HSV thresholds (OpenCV scale: H 0-179, S and V 0-255) ---
@@ -37,21 +43,24 @@ class SensingConfig:
     foreground_rate: float = 0.0002
     #: Per-pixel difference (max over R, G, B, 0-255) that counts as "changed".
     difference_threshold: int = 30
+    #: Colour reduction before the difference (paper Fig. 3 B): R, G, B each in this many levels, frame and
+    #: memory alike (0 or 256 = off). 32 is no worse than off anywhere measured; 16 or fewer turn noise and fast
+    #: head turns into phantoms (bench/bench_ablation_colour.py, docs/sensing.md).
+    colour_levels: int = 32
     #: Smallest region taken for a person, as a fraction of the image area.
     min_person_fraction: float = 0.01
-    #: More than this fraction changed at once (with follow_view: as much beside the person tracked): relearn the background.
+    #: More than this fraction changed at once (judged beside the person tracked): relearn the background.
     relearn_fraction: float = 0.6
-    #: Follow head pan/tilt (the head pose, refined from the image) over a wider memory; false: relearn when the whole view changes.
-    follow_view: bool = True
-    #: Horizontal field of view of the camera (deg): the memory is a panorama at this focal length (px per rad).
-    camera_hfov_deg: float = 60.0
+    #: What moves the camera's view (docs/sensing.md, "Camera motion"): ``head`` (the robot head's servo
+    #: pose, refined from the image), ``fixed`` (nothing: a webcam on a desk, a tripod; never a view turn),
+    #: ``image`` (image-based view tracking, for a camera carried by hand), or ``auto``: ``head`` for
+    #: the ``sim`` camera, ``image`` for ``mcap:`` (a recorded head camera), ``fixed`` for ``file:``
+    #: and ``device:`` (on the robot, whose head camera is a ``device:``, set ``head``).
+    camera_motion: str = "auto"
     #: The memory (all round in azimuth) extends this many image heights above and below the view (head tilt).
     tilt_memory_margin: float = 1.0
     #: Fewest room corners that must agree on the view's turn; fewer: the view is taken as still.
     view_min_points: int = 4
-    #: Turn the memory with the head's measured pose (hubot/motion/head) where the image cannot tell
-    #: (``sim`` and ``device:`` cameras only; off when the frames are replayed on Zenoh).
-    use_head_pose: bool = True
     #: A frame was taken this long before it came in: the head pose is looked up that far before its arrival
     #: (s; sim: 0, render and transport are within a millisecond of the pose's own delay; a V4L2 camera:
     #: its exposure and readout, often 0.03-0.06).
@@ -80,6 +89,12 @@ class SensingConfig:
     #: Smallest blob tracked, for a 160x120 image (scaled with the area).
     track_min_pixels: int = 4
 
+    def motion_model(self) -> str:
+        """The camera motion model in force: ``camera_motion``, with ``auto`` resolved by the camera's kind."""
+        if self.camera_motion != "auto":
+            return self.camera_motion
+        return AUTO_MOTION[self.camera.partition(":")[0]]
+
     def __post_init__(self) -> None:
         s = "sensing"
         f.text(s, "camera", self.camera)
@@ -96,6 +111,7 @@ class SensingConfig:
         f.number(s, "frame_height", self.frame_height, lo=0, hi=1080, integer=True)
         if (self.frame_width == 0) != (self.frame_height == 0):
             f.fail(s, "frame_width", self.frame_width, "frame_width and frame_height are both 0 or both set")
+        f.number(s, "process_width", self.process_width, lo=0, hi=1920, integer=True)
         f.number(s, "camera_timeout_s", self.camera_timeout_s, lo=0.0, hi=60.0, lo_open=True)
         f.number(s, "hue_min", self.hue_min, lo=0, hi=179, integer=True)
         f.number(s, "hue_max", self.hue_max, lo=self.hue_min, hi=179, integer=True)
@@ -104,13 +120,14 @@ class SensingConfig:
         f.number(s, "background_rate", self.background_rate, lo=0.0, hi=1.0, lo_open=True)
         f.number(s, "foreground_rate", self.foreground_rate, lo=0.0, hi=self.background_rate)
         f.number(s, "difference_threshold", self.difference_threshold, lo=1, hi=255, integer=True)
+        f.number(s, "colour_levels", self.colour_levels, lo=0, hi=256, integer=True)
+        if self.colour_levels == 1:
+            f.fail(s, "colour_levels", self.colour_levels, "must be 0 or 256 (off) or 2..255 levels per channel")
         f.number(s, "min_person_fraction", self.min_person_fraction, lo=0.0, hi=1.0, lo_open=True)
         f.number(s, "relearn_fraction", self.relearn_fraction, lo=0.0, hi=1.0, lo_open=True)
-        f.bool_(s, "follow_view", self.follow_view)
-        f.number(s, "camera_hfov_deg", self.camera_hfov_deg, lo=10.0, hi=170.0)
+        f.choice(s, "camera_motion", self.camera_motion, CAMERA_MOTIONS)
         f.number(s, "tilt_memory_margin", self.tilt_memory_margin, lo=0.0, hi=4.0)
         f.number(s, "view_min_points", self.view_min_points, lo=1, hi=1000, integer=True)
-        f.bool_(s, "use_head_pose", self.use_head_pose)
         f.number(s, "head_pose_lag_s", self.head_pose_lag_s, lo=0.0, hi=1.0)
         f.bool_(s, "hand_requires_person", self.hand_requires_person)
         f.bool_(s, "glove_needs_motion", self.glove_needs_motion)

@@ -12,9 +12,7 @@ from common.joints import BY_NAME
 class SearchConfig:
     """How the robot looks for a person (head sweep, base turns) and keeps them centred in the image."""
 
-    # --- the camera as the motion process sees it (pixels come from segmentation.image_width/height_px) ---
-    #: Horizontal field of view of the head camera (deg); must match the camera (sim.camera_fov_deg in the sim).
-    camera_hfov_deg: float = 60.0
+    # --- the camera as the motion process sees it (its lens is [camera], pixels segmentation.image_width/height_px) ---
     #: From a frame's exposure to its observation reaching motion (s): the servo uses the head pose of that moment.
     frame_latency_s: float = 0.04
     # --- head visual servoing ---
@@ -93,7 +91,6 @@ class SearchConfig:
 
     def __post_init__(self) -> None:
         s = "search"
-        f.number(s, "camera_hfov_deg", self.camera_hfov_deg, lo=10.0, hi=170.0)
         f.number(s, "frame_latency_s", self.frame_latency_s, lo=0.0, hi=2.0)
         f.number(s, "centred_px", self.centred_px, lo=0.0, lo_open=True, hi=1000.0)
         f.number(s, "centred_hold_s", self.centred_hold_s, lo=0.0, hi=60.0)

@@ -18,10 +18,9 @@ class SimConfig:
     #: Truth publication rate when the camera is off (with the camera: one truth per frame).
     truth_rate_hz: float = 30.0
     camera_rate_hz: float = 30.0
+    #: The camera's image size (px); its field of view is [camera] hfov_deg.
     camera_width: int = 160
     camera_height: int = 120
-    #: Horizontal field of view of the head camera (deg); the paper's CCD sees -30..30 deg.
-    camera_fov_deg: float = 60.0
     #: Publish camera frames at all (off for pure servo tests).
     camera_enabled: bool = True
     #: Seed of everything random in the scene (person, gestures).
@@ -74,7 +73,6 @@ class SimConfig:
         f.number(s, "camera_rate_hz", self.camera_rate_hz, lo=1.0, hi=120.0)
         f.number(s, "camera_width", self.camera_width, lo=32, hi=1920, integer=True)
         f.number(s, "camera_height", self.camera_height, lo=24, hi=1080, integer=True)
-        f.number(s, "camera_fov_deg", self.camera_fov_deg, lo=10.0, hi=120.0)
         f.bool_(s, "camera_enabled", self.camera_enabled)
         f.number(s, "seed", self.seed, lo=0, integer=True)
         f.bool_(s, "clutter", self.clutter)

@@ -36,12 +36,16 @@ class HandSample(JsonMessage):
     score: float = 0.0
     width: int = 160
     height: int = 120
+    #: Half-side of SSGA-1's best template (px of this frame), when the glove was found; absent from older senders.
+    r_px: float | None = None
 
     def validate(self) -> None:
         if self.found and (self.u is None or self.v is None):
             raise MessageError("HandSample: found=true needs u and v")
         if self.width <= 0 or self.height <= 0:
             raise MessageError("HandSample: width and height must be positive")
+        if self.r_px is not None and not 0.0 <= self.r_px <= max(self.width, self.height):
+            raise MessageError(f"HandSample: r_px={self.r_px} is not within [0, image size]")
 
 
 @dataclass

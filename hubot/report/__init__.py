@@ -14,7 +14,7 @@ from typing import Any
 
 from common.config import Config
 from common.errors import HubotError
-from hubot.report import figures, html
+from hubot.report import figures, html, stages
 from hubot.report.session import Episode, Session, load
 
 log = logging.getLogger(__name__)
@@ -45,6 +45,34 @@ def _fidelity(s: Session, ep: Episode, image_size: tuple[int, int]) -> tuple[dic
     return {"gesture": ep.name, "episode": ep.index + 1, "result": ep.result, "answer": ep.detail.get("answer"),
             "hand": hand, "disparity": _r(r.disparity), "timing_error": _r(r.timing_error),
             "direction_kept": bool(r.direction_kept)}, ""
+
+
+def _stage_figures(s: Session, cfg: Config, out: Path) -> tuple[list[dict[str, str]], str]:
+    """Figs. 3 and 4 from the recorded frames replayed into a fresh sensing pipeline (``stages.py``), or a note."""
+    target = stages.pick_frame(s)
+    if target is None:
+        return [], "no Figs. 3-4: the recording holds no camera frames"
+    head = cfg.sensing.motion_model() == "head"
+    st = stages.replay(stages.session_frames(s, head), cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg, target)
+    if st is None:
+        return [], f"no Figs. 3-4: the recorded frames replayed show no person from frame {target} on"
+    poses = " and the head poses recorded with them" if head else ""
+    replayed = (f"replaying the recorded frames up to frame {st.frame}{poses} into a fresh sensing pipeline with "
+                f"this run's config (the live process keeps no intermediate images)")
+    levels = (f"{st.levels} levels per channel" if st.levels not in (0, 256)
+              else "off in this run, sensing.colour_levels = 0, so B is A")
+    return [{"id": "fig3", "file": figures.fig3(st, out / "fig3.png"),
+             "caption": f"Fig. 3: human search on frame {st.frame}, as in the paper: (A) the camera frame, (B) its "
+                        f"colours reduced ({levels}), beside it the long-term memory as the camera sees it now, in "
+                        f"the same colours, (C) their difference (max over R, G, B), (D) after the threshold "
+                        f"({st.threshold}) and the morphological filter, (E) the largest region, the person (green). "
+                        f"Made by {replayed}"},
+            {"id": "fig4", "file": figures.fig4(st, out / "fig4.png"),
+             "caption": f"Fig. 4: the glove on the same frame (section 2.1; the paper's own Fig. 4 shows the spiking "
+                        f"neurons): the crop around the hand, the glove mask (blue: the HSV thresholds; white: what "
+                        f"SSGA-1 searched, glove colour that moves, on the glove's blob) and SSGA-1's population of "
+                        f"square templates (yellow), the best one red with its ring dashed, the refined centre "
+                        f"cyan. Same replay as Fig. 3"}], ""
 
 
 def _trial_rows(s: Session) -> list[dict[str, Any]]:
@@ -111,12 +139,19 @@ def build_report(mcap_path: str | Path, out_dir: str | Path, cfg: Config, *, kno
     if not gestures:
         gestures = sorted({e.name for e in s.episodes if e.name})
     notes, figs, fidelity = [], [], []
+    for line in s.damage:  # a damaged chunk is skipped: say so once, on stderr and on the page
+        log.warning("%s; the report is built from the rest", line)
+        notes.append(f"{line}; this report is built from the rest of the recording")
     learned = [e for e in s.episodes if e.result in ("trial", "recognised") and e.played_t_ns is not None]
     if not s.episodes:
         notes.append("the robot cut no gesture from the hand stream in this session: nothing to show but the recording")
     figs.append({"id": "story", "file": figures.timeline(s, out / "story.png"),
                  "caption": "The story: the behaviour that ran over the session (search, interaction, imitation), "
                             "with each gesture the robot cut and what it did with it"})
+    stage_figs, note = _stage_figures(s, cfg, out)
+    figs.extend(stage_figs)
+    if note:
+        notes.append(note)
     if learned:
         first = next((e for e in learned if e.name and e.name.startswith("circle")), learned[0])
         figs.append({"id": "fig7", "file": figures.fig7(s, first, out / "fig7.png"),

@@ -163,6 +163,98 @@ def fig11(trials: list[Any], names: dict[int, str], out: Path) -> str:
     return _save(fig, out)
 
 
+#: Fig. 3's panels, in order: the paper's A-D, the memory the frame is compared with, and E.
+FIG3_PANELS = ("A: original image", "B: reduced colours", "long-term memory, same colours",
+               "C: difference from the memory", "D: filtered (threshold, morphology)", "E: detected person")
+#: Fig. 4's panels, in order.
+FIG4_PANELS = ("the hand (camera frame)", "glove mask (HSV thresholds; white: searched)", "SSGA-1 templates")
+
+
+def fig3_figure(st: Any) -> Any:
+    """Human search's stages at one frame (``hubot.report.stages.Stages``), as the paper's Fig. 3, on one figure."""
+    import matplotlib.patches as patches
+
+    on = st.levels not in (0, 256)
+    fig, axes = plt.subplots(2, 3, figsize=(8.4, 4.9))
+    shown = (st.image, st.reduced, st.memory, st.difference, st.foreground, st.image)
+    titles = list(FIG3_PANELS)
+    titles[1] += f" ({st.levels} per channel)" if on else " (off: colour_levels = 0)"
+    titles[3] += f", threshold {st.threshold}"
+    for ax, img, title in zip(axes.ravel(), shown, titles):
+        grey = {"cmap": "gray", "vmin": 0, "vmax": 1 if img is st.foreground else 255} if img.ndim == 2 else {}
+        ax.imshow(img, interpolation="nearest", **grey)
+        ax.set_title(title, fontsize=7)
+        ax.axis("off")
+    ax = axes[1, 2]
+    if st.person_mask is not None:
+        tint = np.zeros((*st.person_mask.shape, 4))
+        tint[st.person_mask > 0] = (0.1, 0.9, 0.1, 0.35)
+        ax.imshow(tint, interpolation="nearest")
+    if st.bbox is not None:
+        x, y, w, h = st.bbox
+        ax.add_patch(patches.Rectangle((x - 0.5, y - 0.5), w, h, fill=False, color="lime", lw=1.5))
+    fig.suptitle(f"Fig. 3: human search on frame {st.frame} (recorded frames replayed into a fresh pipeline)",
+                 fontsize=9)
+    return fig
+
+
+def fig3(st: Any, out: Path) -> str:
+    return _save(fig3_figure(st), out)
+
+
+def fig4_figure(st: Any) -> Any:
+    """The glove at one frame: the crop around the hand, its mask, and SSGA-1's population of square templates
+    (the best one thick, its ring dashed, the refined centre a cross)."""
+    import matplotlib.patches as patches
+    from sensing_cpu.ssga1 import RING
+
+    h, w = st.image.shape[:2]
+    if st.glove is not None:
+        cu, cv, r = st.glove[0], st.glove[1], st.glove[2]
+    elif st.region is not None:
+        x0, y0, x1, y1 = st.region
+        cu, cv, r = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 6
+    else:
+        cu, cv, r = w / 2, h / 2, w / 8
+    half = max(3.0 * RING * r, 16.0)
+    x0, x1 = int(max(0, np.floor(cu - half))), int(min(w, np.ceil(cu + half)))
+    y0, y1 = int(max(0, np.floor(cv - half))), int(min(h, np.ceil(cv + half)))
+    extent = (x0, x1, y1, y0)  # pixel j spans [j, j + 1): templates are drawn in image coordinates
+    mask = np.zeros((y1 - y0, x1 - x0, 3))
+    mask[st.glove_colour[y0:y1, x0:x1] > 0] = (0.25, 0.35, 0.9)
+    mask[st.glove_mask[y0:y1, x0:x1] > 0] = (1.0, 1.0, 1.0)
+    fig, axes = plt.subplots(1, 3, figsize=(8.4, 3.2))
+    for ax, img, title in zip(axes, (st.image[y0:y1, x0:x1], mask, st.image[y0:y1, x0:x1]), FIG4_PANELS):
+        ax.imshow(img, extent=extent, interpolation="nearest")
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y1, y0)
+        ax.set_title(title, fontsize=7)
+        ax.tick_params(labelsize=6)
+    ax = axes[2]
+    if st.population is not None and len(st.population):
+        best = int(np.argmax(st.fitness)) if st.fitness is not None else 0
+        for k, (u, v, rr) in enumerate(st.population):
+            if k != best:
+                ax.add_patch(patches.Rectangle((u - rr, v - rr), 2 * rr, 2 * rr, fill=False, color="yellow",
+                                               lw=0.4, alpha=0.4))
+        u, v, rr = st.population[best]
+        ax.add_patch(patches.Rectangle((u - rr, v - rr), 2 * rr, 2 * rr, fill=False, color="red", lw=2.0))
+        ax.add_patch(patches.Rectangle((u - RING * rr, v - RING * rr), 2 * RING * rr, 2 * RING * rr, fill=False,
+                                       color="red", lw=1.0, ls="--"))
+    if st.glove is not None:
+        ax.plot(st.glove[0], st.glove[1], "+", color="cyan", ms=10, mew=1.5)
+    n = 0 if st.population is None else len(st.population)
+    found = (f"glove at ({st.glove[0]:.1f}, {st.glove[1]:.1f}) px, score {st.glove[3]:.2f}" if st.glove
+             else "glove not found")
+    fig.suptitle(f"Fig. 4: the glove on frame {st.frame}: {n} templates of SSGA-1 (yellow), the best (red; "
+                 f"dashed: its ring), {found}", fontsize=8)
+    return fig
+
+
+def fig4(st: Any, out: Path) -> str:
+    return _save(fig4_figure(st), out)
+
+
 BEHAVIOURS = ("idle", "search", "interaction", "imitation")
 
 

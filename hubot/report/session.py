@@ -7,7 +7,6 @@ the robot made of it (trial or recognition) and when the robot's arm played its 
 from __future__ import annotations
 
 import collections
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,6 +56,8 @@ class Session:
     truth: list[tuple[int, dict]] = field(default_factory=list)           # (log time ns, SimTruth dict)
     hands: dict[int, dict] = field(default_factory=dict)                  # frame -> HandSample dict
     camera: dict[int, bytes] = field(default_factory=dict)                # frame -> recorded CompressedImage JSON
+    camera_t_ns: dict[int, int] = field(default_factory=dict)             # frame -> log time ns
+    heads: list[tuple[int, bytes]] = field(default_factory=list)          # (log time ns, HeadPose JSON)
     behaviours: list[tuple[int, str, str]] = field(default_factory=list)  # (t ns, mode, behaviour)
     sensing_fps: list[float] = field(default_factory=list)
     sim_rtf: list[float] = field(default_factory=list)
@@ -64,6 +65,8 @@ class Session:
     episodes: list[Episode] = field(default_factory=list)
     t0_ns: int = 0
     t1_ns: int = 0
+    #: One line per damaged chunk of the recording that was skipped (the report is built from the rest).
+    damage: list[str] = field(default_factory=list)
 
     @property
     def duration_s(self) -> float:
@@ -83,15 +86,19 @@ class Session:
 def load(path: str | Path, prefix: str = "hubot") -> Session:
     """Read a recording (RecordingError on a bad file) and cut it into episodes."""
     s = Session(Path(path), prefix)
-    for msg in mcap_io.read(path):
+    for msg in mcap_io.read(path, on_damage=lambda err: s.damage.append(str(err))):
         suffix = mcap_io.suffix_of(msg.topic, prefix)
         s.counts[suffix] += 1
         s.t0_ns = msg.log_time_ns if not s.t0_ns else min(s.t0_ns, msg.log_time_ns)
         s.t1_ns = max(s.t1_ns, msg.log_time_ns)
         if msg.kind == "camera" and suffix == "sim/camera":
-            frame = json.loads(msg.data).get("hubot_frame")
+            frame = mcap_io.camera_frame_number(msg.data)
             if frame is not None:
                 s.camera[int(frame)] = msg.data
+                s.camera_t_ns[int(frame)] = msg.log_time_ns
+            continue
+        if suffix == "motion/head":  # kept as its Zenoh payload, whatever schema recorded it
+            s.heads.append((msg.log_time_ns, mcap_io.to_payload(msg.kind, msg.data)))
             continue
         if msg.kind != "json":
             continue

@@ -22,6 +22,9 @@ import threading
 from collections import deque
 from typing import Callable, Mapping
 
+import numpy as np
+
+from common.camera import CameraModel
 from common.config.search import SearchConfig
 from common.joints import BY_NAME
 from common.messages import HumanObservation
@@ -53,10 +56,10 @@ Measured = Callable[[], Mapping[str, float | None]]
 class HeadServo:
     """Person centroid (pixels) in, head_pan/head_tilt targets out; thread-safe (Zenoh, driver, tick threads)."""
 
-    def __init__(self, cfg: SearchConfig, image_size_px: tuple[int, int], measured: Measured) -> None:
-        self.cfg = cfg
-        self.width_px, self.height_px = image_size_px
-        self.focal_px = (self.width_px / 2.0) / math.tan(math.radians(cfg.camera_hfov_deg) / 2.0)
+    def __init__(self, cfg: SearchConfig, camera: CameraModel, measured: Measured) -> None:
+        self.cfg, self.camera = cfg, camera
+        self.width_px, self.height_px = camera.width_px, camera.height_px
+        self.focal_px = camera.focal_px
         self._measured = measured
         self._lock = threading.Lock()
         self._poses: deque[tuple[float, float, float]] = deque()
@@ -127,8 +130,10 @@ class HeadServo:
     # --- geometry ---
     def pixel_to_pose(self, u_px: float, v_px: float, pan_rad: float, tilt_rad: float) -> tuple[float, float]:
         """The head pose whose optical axis goes through pixel (u, v) of a frame taken at (pan, tilt)."""
-        # The pixel's ray in the camera frame (x forward, y left, z up).
-        x, y, z = 1.0, -(u_px - self.width_px / 2.0) / self.focal_px, -(v_px - self.height_px / 2.0) / self.focal_px
+        # Centroids are continuous (pixel j spans [j, j+1)), the camera model's pixel j is centred at j.
+        right, down, forward = self.camera.rays(np.array([u_px - 0.5, v_px - 0.5]))
+        # The ray in the head's camera frame (x forward, y left, z up).
+        x, y, z = float(forward), -float(right), -float(down)
         # Tilt (about y, + looks down), then pan (about z, + to the left) to the head's base frame.
         ct, st = math.cos(tilt_rad), math.sin(tilt_rad)
         x, z = ct * x + st * z, -st * x + ct * z

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from common.camera import CameraModel
 from common.config.search import SearchConfig
 from common.messages import HandSample, HumanObservation
 from common.modes import BehaviourName
@@ -38,7 +39,7 @@ def sweep_points(cfg: SearchConfig) -> list[tuple[float, float]]:
     return [(pan, tilts[k % len(tilts)]) for k, pan in enumerate(pans)]
 
 
-def turn_headings(cfg: SearchConfig) -> list[float]:
+def turn_headings(cfg: SearchConfig, hfov_deg: float) -> list[float]:
     """Base headings (rad from home) the sweeps after the first face in turn; the list repeats.
 
     With ``return_home``: +a, 0, -a, 0, +2a, 0, -2a, 0, ... for a = ``base_turn_rad``, out to the
@@ -48,7 +49,7 @@ def turn_headings(cfg: SearchConfig) -> list[float]:
     a = cfg.base_turn_rad
     if not cfg.return_home or a == 0.0:
         return []
-    reach = max(abs(PAN.lower_rad), PAN.upper_rad) + math.radians(cfg.camera_hfov_deg) / 2
+    reach = max(abs(PAN.lower_rad), PAN.upper_rad) + math.radians(hfov_deg) / 2
     furthest = max(1, math.ceil((math.pi - reach) / abs(a) - 1e-9))
     return [h for k in range(1, furthest + 1) for h in (k * a, 0.0, -k * a, 0.0)]
 
@@ -64,9 +65,10 @@ class SearchBehaviour:
 
     name = BehaviourName.SEARCH
 
-    def __init__(self, cfg: SearchConfig, ctx: BehaviourContext, image_size_px: tuple[int, int]) -> None:
+    def __init__(self, cfg: SearchConfig, ctx: BehaviourContext, camera: CameraModel) -> None:
+        """``camera``: the head camera at the size of the images sensing reports in."""
         self.cfg, self.ctx = cfg, ctx
-        self.servo = HeadServo(cfg, image_size_px, ctx.measured)
+        self.servo = HeadServo(cfg, camera, ctx.measured)
         self.points = sweep_points(cfg)
         self.phase = SWEEPING
         self.sweeps = 0          # full sweeps completed in this visit
@@ -85,7 +87,7 @@ class SearchBehaviour:
         self._reach_turn = False             # the turn under way brings a tracked person within reach
         self._beyond_reach_since: float | None = None
         self.reach_turns = 0
-        self._headings = turn_headings(cfg)
+        self._headings = turn_headings(cfg, camera.hfov_deg)
         self._next_heading = 0             # index into _headings of the next empty-sweep turn
         self.heading_rad = 0.0             # base yaw from where this visit began (the turns' sum)
 

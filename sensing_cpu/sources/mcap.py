@@ -1,6 +1,7 @@
 """``mcap:PATH``: camera frames straight from a recorded session (``hubot record``), no Zenoh needed.
 
-Reads the ``foxglove.CompressedImage`` channel of the camera key (``<prefix>/sim/camera``),
+Reads the ``foxglove.CompressedImage`` channel of the camera key (``<prefix>/sim/camera``: the
+``/camera`` topic since recording version 2, Protobuf; the key's own topic, JSON, before),
 at the recorded pace when ``sensing.realtime`` is on, else as fast as it decodes; ends at
 the last frame. Frame numbers and stamps are the recorded ones.
 """
@@ -17,7 +18,10 @@ import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from common.messages import CameraFrame
+import zstandard
+
+from common.errors import MessageError
+from common.messages import CameraFrame, compressed_image
 from sensing_cpu.sources.base import CameraSource, SourceContext, SourceError, bgr_to_rgb, register
 
 log = logging.getLogger(__name__)
@@ -31,6 +35,8 @@ class McapCameraSource(CameraSource):
         super().__init__(ctx)
         self.path = Path(path).expanduser()
         spec = f"camera 'mcap:{path}'"
+        if self.path.is_dir():
+            raise SourceError(f"{spec}: is a directory, not an MCAP file")
         if not self.path.is_file():
             raise SourceError(f"{spec}: no such file")
         size = self.path.stat().st_size
@@ -44,7 +50,7 @@ class McapCameraSource(CameraSource):
         try:
             reader = make_reader(self._fh)
             topics = [c.topic for c in reader.get_summary().channels.values()
-                      if c.topic.endswith("/sim/camera")] if reader.get_summary() else []
+                      if c.metadata.get("hubot_key", c.topic).endswith("/sim/camera")] if reader.get_summary() else []
         except (McapError, ValueError) as err:
             self._fh.close()
             raise SourceError(f"{spec}: damaged MCAP ({err})") from None
@@ -65,7 +71,7 @@ class McapCameraSource(CameraSource):
             self.ended = True
             log.info("end of recording after %d frames", self.frames_read)
             return None
-        except (McapError, ValueError) as err:
+        except (McapError, ValueError, EOFError, zstandard.ZstdError) as err:
             self.ended = True
             log.error("recording %s is damaged after %d frames: %s", self.path, self.frames_read, err)
             return None
@@ -75,6 +81,14 @@ class McapCameraSource(CameraSource):
             delay = self._wall0 + (message.log_time - self._t0_ns) / 1e9 - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+        if not message.data.startswith(b"{"):  # recording version 2: Protobuf, the exact frame header inside
+            try:
+                frame = compressed_image.decode(message.data)
+            except MessageError:
+                self.drops += 1
+                return None
+            self.frames_read += 1
+            return frame
         msg = json.loads(message.data)
         bgr = cv2.imdecode(np.frombuffer(base64.b64decode(msg["data"]), dtype=np.uint8), cv2.IMREAD_COLOR)
         if bgr is None:

@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from common.camera import CameraModel
 from common.joints import JOINTS, WHEELS
 from common.messages import HumanObservation
 from motion_cpu.actuation.arbiter import Arbiter
@@ -23,7 +24,9 @@ from motion_cpu.behaviour.base import BehaviourContext
 WIDTH, HEIGHT, HFOV_DEG = 160, 120, 60.0
 #: The base's wheels as in [search] (and sim/urdf/hubot.urdf): yaw rate = (r - l) * radius / track.
 WHEEL_RADIUS_M, WHEEL_TRACK_M = 0.06, 0.34
-FOCAL_PX = (WIDTH / 2) / math.tan(math.radians(HFOV_DEG) / 2)
+FOCAL_PX = (WIDTH / 2) / math.tan(math.radians(HFOV_DEG) / 2)  # worked out here, not taken from the model under test
+#: The camera the servo and the search are given: the same lens and size as this world's.
+CAMERA = CameraModel(HFOV_DEG, WIDTH, HEIGHT)
 
 
 def project(point: np.ndarray, pan: float, tilt: float) -> tuple[float, float, float]:

@@ -12,18 +12,18 @@ from common.messages import HumanObservation
 from motion_cpu.actuation.arbiter import Channel
 from motion_cpu.behaviour.head_servo import HeadServo
 
-from tests.behaviour.head_world import HEIGHT, WIDTH, HeadWorld, bearing_point, project
+from tests.behaviour.head_world import CAMERA, HEIGHT, WIDTH, HeadWorld, bearing_point, project
 
 
 def make(world: HeadWorld, **changes) -> HeadServo:
     cfg = dataclasses.replace(load_config().search, **changes)
-    servo = HeadServo(cfg, (WIDTH, HEIGHT), world.ctx.measured)
+    servo = HeadServo(cfg, CAMERA, world.ctx.measured)
     world.arbiter.claim("test", Channel.HEAD, servo.request)
     return servo
 
 
 def test_pixel_to_pose_inverts_the_camera_and_the_signs_match_the_urdf():
-    servo = HeadServo(load_config().search, (WIDTH, HEIGHT), lambda: {})
+    servo = HeadServo(load_config().search, CAMERA, lambda: {})
     # A pixel right of centre is on the robot's right: a smaller (negative) pan looks at it.
     pan, tilt = servo.pixel_to_pose(WIDTH / 2 + 30, HEIGHT / 2, 0.0, 0.0)
     assert pan < -0.1 and abs(tilt) < 1e-9
@@ -158,7 +158,7 @@ def test_lost_for_counts_from_the_last_sighting_and_reset_forgets():
 
 
 def test_without_joint_states_the_servo_aims_from_its_own_target():
-    servo = HeadServo(load_config().search, (WIDTH, HEIGHT), lambda: {"head_pan": None, "head_tilt": None})
+    servo = HeadServo(load_config().search, CAMERA, lambda: {"head_pan": None, "head_tilt": None})
     assert servo.request(0.0) == {"head_pan": 0.0, "head_tilt": 0.0}
     for k in range(servo.cfg.confirm_frames):
         assert servo.request(1.0)["head_pan"] == 0.0  # not yet confirmed

@@ -12,12 +12,12 @@ from common.joints import BY_NAME
 from common.modes import BehaviourName
 from motion_cpu.actuation.arbiter import Channel
 from motion_cpu.behaviour.search import TRACKING, TURNING, SearchBehaviour, sweep_points, turn_duration_s, turn_headings
-from tests.behaviour.head_world import HEIGHT, WIDTH, HeadWorld, bearing_point
+from tests.behaviour.head_world import CAMERA, HFOV_DEG, HeadWorld, bearing_point
 
 
 def make(world: HeadWorld, **changes) -> SearchBehaviour:
     cfg = dataclasses.replace(load_config().search, **changes)
-    search = SearchBehaviour(cfg, world.ctx, (WIDTH, HEIGHT))
+    search = SearchBehaviour(cfg, world.ctx, CAMERA)
     search.enter(world.t_s)
     return search
 
@@ -42,7 +42,7 @@ def test_sweep_points_cover_the_pan_range_and_zig_zag_in_tilt():
     assert max(np.diff(pans)) <= cfg.sweep_pan_step_rad + 1e-9
     assert {t for _, t in points} == set(cfg.sweep_tilt_rad)
     # Neighbouring views overlap: the pan step is smaller than the camera's field of view.
-    assert cfg.sweep_pan_step_rad < np.radians(cfg.camera_hfov_deg)
+    assert cfg.sweep_pan_step_rad < np.radians(load_config().camera.hfov_deg)
 
 
 @pytest.mark.parametrize("pan, first", [(0.0, [2, 1, 0, 3, 4]), (0.5, [3, 4, 2, 1, 0]), (-1.2, [0, 1, 2, 3, 4]),
@@ -134,10 +134,10 @@ def test_without_return_home_every_turn_goes_the_same_way_round():
 @pytest.mark.parametrize("step, furthest", [(np.pi / 2, 1), (0.8, 2), (0.5, 3)])
 def test_the_turns_reach_out_until_the_head_covers_the_circle(step, furthest):
     cfg = dataclasses.replace(load_config().search, base_turn_rad=step)
-    headings = turn_headings(cfg)
+    headings = turn_headings(cfg, HFOV_DEG)
     assert headings[1::2] == [0.0] * (2 * furthest)
     assert max(headings) == pytest.approx(furthest * step)
-    reach = BY_NAME["head_pan"].upper_rad + np.radians(cfg.camera_hfov_deg) / 2
+    reach = BY_NAME["head_pan"].upper_rad + np.radians(HFOV_DEG) / 2
     assert furthest * step + reach >= np.pi and (furthest - 1) * step + reach < np.pi
 
 

@@ -128,6 +128,7 @@ def test_the_install_steps_robot_config_loads_for_every_role(role, tmp_path):
     assert cfg.can.interface == ("remote" if role == "remote" else "socketcan")
     assert cfg.can.channel == {"motion": "can0", "remote": "ws://127.0.0.1:54701/"}.get(role, "vcan0")
     assert cfg.sensing.camera == ("device:0" if role == "sensing" else "sim")
+    assert cfg.sensing.motion_model() == "head"  # the robot's camera rides on its head
     plain = load_config(written("127.0.0.1", "plain"), environ={})
     assert plain.zenoh.entry == "tcp/127.0.0.1:7447" and not plain.zenoh.password_file
 

@@ -28,3 +28,32 @@ def sequence() -> Callable[..., list[tuple[int, np.ndarray, dict]]]:
             _cache[name] = list(render_sequence(load_config().sim, n, **options))
         return _cache[name]
     return get
+
+
+_scenes: dict[str, list] = {}
+_runs: dict[tuple, list] = {}
+
+
+@pytest.fixture(scope="session")
+def scene_frames() -> Callable[[str], list[tuple[int, np.ndarray, dict]]]:
+    """``scene_frames(name)``: the frames of a named scene (``sim/scenes.py``), rendered once per session."""
+    from sim.scenes import render_named
+
+    return lambda name: render_named(name, _scenes)
+
+
+@pytest.fixture(scope="session")
+def scene_run(scene_frames) -> Callable[..., list]:
+    """``scene_run(name, **sensing)``: a scene's frames through a fresh pipeline (``camera_runs.run``) under the
+    scene's own camera motion model unless ``camera_motion`` is given, head poses for the ``head`` model; each
+    run once per session, shared by the tests that score it."""
+    from camera_runs import run
+    from sim.scenes import scene
+
+    def get(name: str, **sensing: Any) -> list:
+        sensing.setdefault("camera_motion", scene(name).model)
+        key = (name, tuple(sorted(sensing.items())))
+        if key not in _runs:
+            _runs[key] = run(scene_frames(name), head_poses=sensing["camera_motion"] == "head", **sensing)
+        return _runs[key]
+    return get

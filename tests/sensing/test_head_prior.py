@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from common.camera import CameraModel
 from common.config.perception import SensingConfig
 from common.errors import MessageError
 from common.messages import HeadPose
@@ -79,7 +80,7 @@ def bare_room(sphere: Sphere) -> np.ndarray:
 
 
 def test_with_the_head_pose_a_fast_pan_over_bare_walls_keeps_the_memory_registered():
-    sphere = Sphere(W, H, HFOV_DEG, 1.0)
+    sphere = Sphere(CameraModel(HFOV_DEG, W, H), 1.0)
     pano = bare_room(sphere)
     search = HumanSearch(SensingConfig())
     seen, errors = [], []

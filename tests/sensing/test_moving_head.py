@@ -72,7 +72,7 @@ def test_pan_is_followed_not_relearnt(sequence):
     search, following_iou, following_fg = run(SensingConfig())
     assert search.relearns == 0
     assert following_iou >= 0.9, following_iou
-    _, fixed_iou, fixed_fg = run(SensingConfig(follow_view=False))
+    _, fixed_iou, fixed_fg = run(SensingConfig(camera_motion="fixed"))
     assert fixed_iou < following_iou - 0.1 and fixed_fg > 1.3 * following_fg, (fixed_iou, fixed_fg, following_fg)
 
 

@@ -6,6 +6,7 @@ import math
 import cv2
 import numpy as np
 
+from common.camera import CameraModel
 from common.config.perception import SensingConfig
 from sensing_cpu.human_search import HumanSearch
 from sensing_cpu.sphere import Sphere, rotation
@@ -36,7 +37,7 @@ def camera_image(sphere: Sphere, pano: np.ndarray, pose) -> np.ndarray:
 
 
 def test_a_view_at_any_pan_and_tilt_is_the_panorama_turned():
-    sphere = Sphere(W, H, HFOV_DEG, 1.0)
+    sphere = Sphere(CameraModel(HFOV_DEG, W, H), 1.0)
     pano = room_by_direction(sphere)
     for pose in [(0.0, 0.0), (0.6, -0.25), (-1.1, 0.3), (0.3, 0.5)]:
         rendered = cv2.remap(pano, *sphere.view_maps(pose), cv2.INTER_LINEAR)
@@ -45,7 +46,7 @@ def test_a_view_at_any_pan_and_tilt_is_the_panorama_turned():
 
 def test_panorama_maps_invert_the_view_maps():
     """A view pixel sent into the panorama and back lands where it started (to a tenth of a pixel)."""
-    sphere = Sphere(W, H, HFOV_DEG, 1.0)
+    sphere = Sphere(CameraModel(HFOV_DEG, W, H), 1.0)
     pose = (0.7, -0.3)
     mx, my = sphere.view_maps(pose)
     rect = Sphere.footprint((mx, my))
@@ -64,7 +65,7 @@ def test_panorama_maps_invert_the_view_maps():
 
 def test_a_turn_past_half_a_circle_rolls_the_panorama_instead_of_relearning():
     """Turning 3.6 rad (a base turn, say) rolls the all-round panorama: nothing relearnt, nobody seen in a still room."""
-    sphere = Sphere(W, H, HFOV_DEG, 1.0)
+    sphere = Sphere(CameraModel(HFOV_DEG, W, H), 1.0)
     pano = room_by_direction(sphere)  # whole-number frequencies: the painted room closes on itself
     search = HumanSearch(SensingConfig())
     seen = []

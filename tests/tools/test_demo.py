@@ -31,7 +31,8 @@ def test_demo_ends_by_itself_with_a_report(first_demo):
     assert s["timings"]["trials"] == len(trials) >= len(GESTURES)
     assert {r["gesture"] for r in s["recognition"]} >= set(GESTURES)
     ids = [f["id"] for f in s["figures"]]
-    assert {"fig7", "fig8", "fig11"} <= set(ids) and sum(i.startswith("fig9_") for i in ids) >= len(GESTURES)
+    assert {"fig3", "fig4", "fig7", "fig8", "fig11"} <= set(ids)
+    assert sum(i.startswith("fig9_") for i in ids) >= len(GESTURES)
     for f in s["figures"]:
         assert (first_demo.report / f["file"]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert s["video"]["file"] and (first_demo.report / s["video"]["file"]).stat().st_size > 10_000

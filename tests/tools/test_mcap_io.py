@@ -57,10 +57,16 @@ def test_recorded_payloads_come_back_exactly_and_open_as_foxglove_channels(recor
     assert got == payloads
     with path.open("rb") as fh:
         summary = make_reader(fh).get_summary()
-    schemas = {summary.schemas[c.schema_id].name: c for c in summary.channels.values()}
-    assert schemas["foxglove.CompressedImage"].topic == "hubot/sim/camera"
-    assert schemas["hubot.HandSample"].message_encoding == "json"
-    assert all(summary.schemas[c.schema_id].encoding == "jsonschema" for c in summary.channels.values())
+    by_topic = {c.topic: c for c in summary.channels.values()}
+    camera = by_topic["/camera"]  # the viewer's camera topic is the recording of the camera key
+    assert summary.schemas[camera.schema_id].name == "foxglove.CompressedImage"
+    assert (camera.message_encoding, summary.schemas[camera.schema_id].encoding) == ("protobuf", "protobuf")
+    assert camera.metadata == {"hubot_payload": "camera", "hubot_key": "hubot/sim/camera"}
+    hand = by_topic["hubot/sensing/hand"]
+    assert (summary.schemas[hand.schema_id].name, hand.message_encoding) == ("hubot.HandSample", "json")
+    assert by_topic["/camera/annotations"].metadata == {"hubot_payload": "view"}
+    with path.open("rb") as fh:
+        assert mcap_io.recording_version(make_reader(fh)) == mcap_io.RECORDING_VERSION
 
 
 def test_sensing_source_reads_the_recorded_camera(recording, tmp_path):
