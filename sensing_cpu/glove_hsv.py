@@ -26,13 +26,14 @@ class GloveMask:
     def __init__(self, cfg: SensingConfig) -> None:
         self.base = np.array([cfg.hue_min, cfg.sat_min, cfg.val_min], dtype=np.float64)
         self.floor = self.base.copy()
+        self.lower = self.base.astype(np.uint8)
         self.upper = np.array([cfg.hue_max, 255, 255], dtype=np.uint8)
         self.learnt = False
         self.hsv: np.ndarray | None = None  # the last frame's HSV
 
-    @property
-    def lower(self) -> np.ndarray:
-        return np.rint(self.floor).astype(np.uint8)
+    def _set_floor(self, floor: np.ndarray) -> None:
+        self.floor = floor
+        self.lower = np.rint(floor).astype(np.uint8)
 
     def mask(self, rgb: np.ndarray, keep: bool = True) -> np.ndarray:
         """uint8 mask, 1 where the pixel's hue, saturation and value are the glove's (``keep``: the frame's HSV
@@ -42,18 +43,22 @@ class GloveMask:
             self.hsv = hsv
         return cv2.inRange(hsv, self.lower, self.upper) // 255
 
-    def learn(self, glove: np.ndarray | None) -> None:
-        """Move the floors towards the glove's, from the last frame's pixels where ``glove`` (0/1) is set;
-        ``None``: the glove was not found this frame (the floors relax)."""
-        if glove is None or self.hsv is None or self.hsv.shape[:2] != glove.shape:
-            self.floor += RELAX_RATE * (self.base - self.floor)
+    def learn(self, glove: np.ndarray | None, window: tuple[int, int, int, int] = (0, 0, 0, 0)) -> None:
+        """Move the floors towards the glove's, from the last frame's pixels where ``glove`` (0/1, the
+        ``window`` x0, y0, x1, y1 of the frame) is set; ``None``: the glove was not found (the floors relax)."""
+        if glove is None or self.hsv is None:
+            if self.learnt:
+                self._set_floor(self.floor + RELAX_RATE * (self.base - self.floor))
             return
-        pixels = self.hsv[glove > 0]
+        x0, y0, x1, y1 = window
+        pixels = self.hsv[y0:y1, x0:x1][glove > 0]
         if len(pixels) < 8:
             return
-        s20, v20 = np.percentile(pixels[:, 1:], 20, axis=0)
-        target = np.maximum(self.base[1:], (SAT_SHARE * s20, VAL_SHARE * v20))
-        self.floor[1:] += LEARN_RATE * (target - self.floor[1:])
+        k = len(pixels) // 5  # the 20th percentile, in linear time
+        s20, v20 = np.partition(pixels[:, 1], k)[k], np.partition(pixels[:, 2], k)[k]
+        floor = self.floor.copy()
+        floor[1:] += LEARN_RATE * (np.maximum(self.base[1:], (SAT_SHARE * s20, VAL_SHARE * v20)) - floor[1:])
+        self._set_floor(floor)
         self.learnt = True
 
     @staticmethod

@@ -168,9 +168,7 @@ class HandTracker:
         half = match.r + 1.0
         x0, y0 = max(int(match.u - half), 0), max(int(match.v - half), 0)
         x1, y1 = int(np.ceil(match.u + half)), int(np.ceil(match.v + half))
-        window = np.zeros_like(self.mask)
-        window[y0:y1, x0:x1] = self.mask[y0:y1, x0:x1]
-        self.colour.learn(window)
+        self.colour.learn(self.mask[y0:y1, x0:x1], (x0, y0, x1, y1))
         glove = self.blobs.glove_track()
         if glove is not None and not self.blobs.merged(glove):
             known = self.blobs.glove_area

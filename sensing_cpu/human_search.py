@@ -158,6 +158,7 @@ class HumanSearch:
             shape = self._sphere.shape
         self.canvas = np.zeros((*shape, 3), np.float32)
         self.known = np.zeros(shape, np.uint8)
+        self._all_known = False
         self.pose, self._maps_pose, self._pano_pose = (0.0, 0.0), None, None
         self.rolled_rad = 0.0
         self._tracked = None
@@ -268,6 +269,8 @@ class HumanSearch:
     def _seed(self, frame_p: np.ndarray, near: np.ndarray | None = None) -> None:
         """Directions seen for the first time take this frame's value, except ``near`` the person tracked
         (``_box_mask``, image pixels), which is seeded once the person has left it."""
+        if self._flat and self._all_known:
+            return  # a fixed view seen whole: nothing is seen for the first time again
         mx, my, inside = self._panorama_maps()
         known = self._region(self.known)
         unseen = (known == 0) & (inside > 0)
@@ -278,6 +281,7 @@ class HumanSearch:
         if unseen.any():
             self._region(self.canvas)[unseen] = frame_p[unseen]
             known[unseen] = 1
+        self._all_known = self._flat and bool(known.all())
 
     def _follow_view(self, grey: np.ndarray, person: np.ndarray | None, head: Pose | None,
                      near: np.ndarray | None) -> bool:
@@ -347,7 +351,7 @@ class HumanSearch:
                             and not (self._refined and self.match >= MATCH_SURE))
         if weak and prior is not None:
             new = predicted  # the image barely tells: the head's servos know better
-        if self.motion == "image" and self._still_explains(new, predicted, grey):
+        if prior is None and self._still_explains(new, predicted, grey):  # the image alone tells
             new = self.pose
         if np.hypot(new[0] - self.pose[0], new[1] - self.pose[1]) * self._sphere.f < STILL_PX:
             self._still_frames += 1
@@ -545,9 +549,10 @@ class HumanSearch:
         sel = seen[::4, ::4].ravel() > 0
         if np.count_nonzero(sel) < MIN_SEEN_FOR_LIGHT * sel.size:
             return
-        frame_s = rgb[::4, ::4].sum(axis=-1, dtype=np.float32).ravel()[sel] + 1.0
-        bg_s = background[::4, ::4].sum(axis=-1).ravel()[sel] + 1.0
-        gain = float(np.median(frame_s / bg_s))
+        frame_s = cv2.cvtColor(rgb[::4, ::4], cv2.COLOR_RGB2GRAY).ravel()[sel].astype(np.float32) + 1.0
+        bg_s = cv2.cvtColor(np.ascontiguousarray(background[::4, ::4]), cv2.COLOR_RGB2GRAY).ravel()[sel] + 1.0
+        ratios = frame_s / bg_s
+        gain = float(np.partition(ratios, len(ratios) // 2)[len(ratios) // 2])  # the median, in linear time
         if abs(gain - 1.0) > self.GAIN_DEADBAND:
             # A fixed view's memory is the image it renders to: scale it once.
             for image in (background,) if background is self.canvas else (background, self.canvas):
@@ -560,6 +565,10 @@ class HumanSearch:
         fg_p = fg if self._flat else cv2.remap(fg, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                                                borderValue=1)
         region = self._region(self.canvas)
-        cv2.accumulateWeighted(frame_p, region, self.cfg.background_rate, mask=(1 - fg_p) & inside)
+        rest = 1 - fg_p
+        if not self._flat:  # a fixed view's memory is all inside the view
+            rest &= inside
+            fg_p = fg_p & inside
+        cv2.accumulateWeighted(frame_p, region, self.cfg.background_rate, mask=rest)
         if self.cfg.foreground_rate > 0:
-            cv2.accumulateWeighted(frame_p, region, self.cfg.foreground_rate, mask=fg_p & inside)
+            cv2.accumulateWeighted(frame_p, region, self.cfg.foreground_rate, mask=fg_p)
