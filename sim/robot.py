@@ -15,6 +15,17 @@ URDF_PATH = Path(__file__).with_name("urdf") / "hubot.urdf"
 WHEEL_FORCE_NM = 5.0
 
 
+def load_posable() -> tuple[int, int]:
+    """(client, body): the URDF with a fixed base in a private PyBullet DIRECT client, to pose and render
+    (the report's robot view, the live viewer's 3D robot); the client is closed if the load fails."""
+    client = p.connect(p.DIRECT)
+    try:
+        return client, p.loadURDF(str(URDF_PATH), useFixedBase=True, physicsClientId=client)
+    except p.error:
+        p.disconnect(client)
+        raise
+
+
 def wheel_geometry(urdf_path: Path = URDF_PATH) -> tuple[float, float]:
     """Wheel radius (m) and track, the distance between the wheel centres (m), read from the URDF."""
     root = ET.parse(urdf_path).getroot()

@@ -6,12 +6,11 @@ with TinyRenderer from a fixed camera in front of the robot, to its left, over a
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pybullet as p
 
-URDF = Path(__file__).resolve().parents[2] / "sim" / "urdf" / "hubot.urdf"
+from sim.robot import load_posable
+
 EYE, TARGET, UP = (1.7, 0.7, 1.2), (0.0, 0.15, 0.6), (0.0, 0.0, 1.0)
 FOV_DEG = 45.0
 
@@ -21,12 +20,7 @@ class RobotView:
 
     def __init__(self, width: int = 320, height: int = 240) -> None:
         self.width, self.height = width, height
-        self.client = p.connect(p.DIRECT)
-        try:
-            self.body = p.loadURDF(str(URDF), useFixedBase=True, physicsClientId=self.client)
-        except p.error:
-            p.disconnect(self.client)
-            raise
+        self.client, self.body = load_posable()
         self.joint_of = {p.getJointInfo(self.body, i, physicsClientId=self.client)[1].decode(): i
                          for i in range(p.getNumJoints(self.body, physicsClientId=self.client))}
         self.view = p.computeViewMatrix(EYE, TARGET, UP)

@@ -7,15 +7,13 @@ from a private PyBullet DIRECT client (no physics is stepped), as ``hubot/report
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import pybullet as p
 from foxglove import messages as fm
 
 from common.joints import END_EFFECTOR_LINK
 from hubot.view.topics import FRAME
+from sim.robot import load_posable
 
-URDF = Path(__file__).resolve().parents[2] / "sim" / "urdf" / "hubot.urdf"
 _BOX, _SPHERE, _CYLINDER = p.GEOM_BOX, p.GEOM_SPHERE, p.GEOM_CYLINDER
 
 
@@ -28,12 +26,7 @@ class RobotModel:
     """Forward kinematics of the URDF: link poses and the hands' positions for a set of joint angles."""
 
     def __init__(self) -> None:
-        self.client = p.connect(p.DIRECT)
-        try:
-            self.body = p.loadURDF(str(URDF), useFixedBase=True, physicsClientId=self.client)
-        except p.error:
-            p.disconnect(self.client)
-            raise
+        self.client, self.body = load_posable()
         n = p.getNumJoints(self.body, physicsClientId=self.client)
         infos = [p.getJointInfo(self.body, i, physicsClientId=self.client) for i in range(n)]
         self.joint_index = {info[1].decode(): i for i, info in enumerate(infos)}
