@@ -166,7 +166,10 @@ class ServoDriver:
 
     # -- the command path -----------------------------------------------------------------------
     def _tx_loop(self) -> None:
-        loop = self._loop = FixedRateLoop(self.cfg.command_rate_hz, self._stop, max_lag_s=0.5, clock=self.clock)
+        # A late tick never runs the missed ones back to back: each tick steps the limiter one period, so a
+        # burst of them would send the servos more motion than the joints may make in that time.
+        loop = self._loop = FixedRateLoop(self.cfg.command_rate_hz, self._stop, max_lag_s=self.period_s,
+                                          clock=self.clock)
         for now in loop:
             try:
                 self.step(now, loop.gap_s, loop.scheduled_s)

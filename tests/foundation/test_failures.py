@@ -163,6 +163,24 @@ def test_first_signal_stops_cleanly_and_a_second_forces_exit():
         p.ensure_dead()
 
 
+def test_a_signal_that_lands_inside_the_wait_on_the_shutdown_event_still_stops_the_process():
+    # The main thread holds the event's condition lock for a moment on each wake of `wait()`; a handler
+    # that took the same lock there deadlocked the process (a sim that never exited on SIGINT). Calling the
+    # handler with that lock held is the same moment, made certain.
+    code = ("import signal\n"
+            "from common.lifecycle import ShutdownSignal\n"
+            "s = ShutdownSignal()\n"
+            "with s.event._cond:\n"
+            "    s._handle(signal.SIGTERM, None)\n"
+            "print('stopping' if s.wait(10) else 'still running', flush=True)\n")
+    p = Proc("signal in wait", ["-c", code])
+    try:
+        p.wait_line("stopping", 20)
+        assert p.proc.wait(timeout=10) == 0
+    finally:
+        p.ensure_dead()
+
+
 def test_kill9_of_hubot_up_leaves_no_orphans(tmp_path):
     up = Proc("hubot up", ["-m", "hubot.cli", "up", *stack_flags(free_port(), free_port(), tmp_path),
                            "--no-camera", "--no-sensing", "--log-dir", str(tmp_path / "logs")])

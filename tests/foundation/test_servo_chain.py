@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from common.can.bridge import Bridge
+from common.can import protocol as proto
 from common.can.bus import open_bus
 from common.can.io import Receiver
 from common.config import load_config
@@ -114,6 +115,48 @@ class TestServoChainVirtual:
         driver.release_estop()
         wait_for(lambda: not host.bank.estop, 5, "the release")
         wait_for(lambda: not host.bank.nodes[BY_NAME["r_elbow"].node_id].watchdog_hold, 5, "commands to resume")
+
+
+def test_after_a_stalled_cycle_the_commands_do_not_burst_past_the_joints_speed():
+    # A source that takes 0.3 s once (a slow behaviour, a stalled machine) makes the command loop late. A loop
+    # that ran its missed ticks back to back would send 0.3 s of motion in a few ms: faster than the joint may go.
+    cfg = load_config(environ={}).can
+    channel = "chain-stall"
+    driver_bus, host_bus, listener = (can.Bus(interface="virtual", channel=channel) for _ in range(3))
+    host = FakeServoHost(host_bus, cfg.watchdog_timeout_ms / 1000)
+    stall = threading.Event()
+    elbow = BY_NAME["r_elbow"]
+
+    def source(now):
+        if stall.is_set():
+            stall.clear()
+            time.sleep(0.3)
+        return {"r_elbow": elbow.upper_rad if int(now / 0.4) % 2 else elbow.lower_rad}  # always on the move
+
+    driver = ServoDriver(driver_bus, cfg, source).start()
+    try:
+        wait_for(lambda: driver.cycles > 20 and not host.bank.nodes[elbow.node_id].watchdog_hold, 10,
+                 "commands flowing to the elbow")
+        while listener.recv(0) is not None:
+            pass
+        stall.set()
+        commands: list[tuple[float, float]] = []  # (send time, set-point) of each elbow command
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            msg = listener.recv(0.05)
+            if msg is not None and msg.arbitration_id == proto.COMMAND_BASE + elbow.node_id:
+                commands.append((msg.timestamp, proto.decode(msg).position_rad))
+        assert not stall.is_set() and len(commands) > 50, "the stall did not happen or the stream stopped"
+        period = 1.0 / cfg.command_rate_hz
+        for i, (t0, p0) in enumerate(commands):
+            for t1, p1 in commands[i + 1:i + 60]:
+                assert abs(p1 - p0) <= elbow.max_velocity_rad_s * (t1 - t0 + 2 * period) + 1e-6, \
+                    f"{abs(p1 - p0):.3f} rad in {(t1 - t0) * 1000:.1f} ms"
+    finally:
+        driver.close()
+        host.close()
+        for bus in (driver_bus, host_bus, listener):
+            bus.shutdown()
 
 
 class TestServoChainRemoteBridge(TestServoChainVirtual):
