@@ -9,9 +9,10 @@ plays (configuration i at times_s[i], linear in joint space between them) sample
 -> forward kinematics -> :func:`evaluation.fidelity.compare_paths` against the glove path.
 "before": m = 10 configurations evenly by arc length, spread evenly over the gesture's
 duration; "after": m and the times chosen from the gesture (``Ssga2Config.follow_gesture``).
-"limited": as the robot plays it: planned within the joint limits (``motion_cpu.planning.fit``:
-smaller where the gesture is too fast for the arm at full size; the planned size is printed),
-smoothed (``motion_cpu.actuation.clip``) and streamed at 100 Hz through the actuator path's
+"limited": as the robot plays it: mapped into the arm's reach, planned within the joint limits
+(``motion_cpu.planning.fit``: smaller where the gesture is too fast for the arm at that size; the
+planned size and the hand's extent in cm are printed), timed against the limits as the player does
+(``motion_cpu.planning.timing``, TOPP-RA) and streamed at 100 Hz through the actuator path's
 trajectory generator (``motion_cpu.actuation.limiter.JointLimiter``: the joint table's
 velocity, acceleration and jerk limits), as the servos will be commanded. Each gesture is shown at the
 library's even phase speed and with a varied speed profile (the hand speeding up and
@@ -36,9 +37,10 @@ from common.config.learning import Ssga2Config  # noqa: E402
 from evaluation.fidelity import compare_paths  # noqa: E402
 from evaluation.playback import commanded  # noqa: E402
 from evaluation.synthetic_gestures import plane_to_image  # noqa: E402
-from motion_cpu.actuation.player import Clip  # noqa: E402
+from motion_cpu.planning.clip import Clip  # noqa: E402
 from motion_cpu.planning import kinematics, ssga2  # noqa: E402
 from motion_cpu.planning.fit import plan_within_limits  # noqa: E402
+from motion_cpu.planning.timing import time_clip  # noqa: E402
 from motion_cpu.planning.targets import gesture_targets, image_path_to_targets  # noqa: E402
 from sim.gesture_library import GESTURE_NAMES, generate, load_csv  # noqa: E402
 from bench.report import write_json  # noqa: E402
@@ -49,13 +51,29 @@ PLAYBACK_HZ = 100.0
 DURATION_S = 2.5
 
 
-def demonstration(path_xy: np.ndarray, warp: float) -> tuple[np.ndarray, np.ndarray]:
-    """A glove path in pixels and its sample times; ``warp`` > 0 varies the hand's speed along the path."""
+def demonstration(path_xy: np.ndarray, warp: float, duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A glove path in pixels and its sample times; ``warp`` > 0 varies the hand's speed along the path.
+
+    With ``duration_s`` the gesture is a person's arm motion of that duration instead: it starts
+    and ends at rest and moves with a minimum-jerk speed profile (10 s^3 - 15 s^4 + 6 s^5 of the
+    path's length at time fraction s), as human reaching and drawing motions do.
+    """
     n = len(path_xy)
     phase = np.arange(n) / (n - 1)
+    if duration_s is not None:
+        tau = np.linspace(0.0, 1.0, 4 * n)
+        progress = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
+        t = np.interp(phase, progress, tau) * duration_s
+        keep = np.concatenate([[True], np.diff(t) > 1e-6])
+        return plane_to_image(path_xy[keep]), t[keep]
     # Time as a smooth, increasing function of the path's phase: speed varies by about +-warp.
     t = (phase + warp / (2 * np.pi) * np.sin(2 * np.pi * phase)) * (n - 1) / RATE_HZ
     return plane_to_image(path_xy), t
+
+
+def extent_cm(xyz: np.ndarray) -> float:
+    """The hand path's size: the larger side of its box in the target plane (y, z), in cm."""
+    return float(np.max(np.ptp(np.asarray(xyz)[:, 1:], axis=0))) * 100.0
 
 
 def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) -> tuple[np.ndarray, np.ndarray, int, float]:
@@ -76,9 +94,10 @@ def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) ->
         if stage == "after":  # as planned: the timed configurations, linear between them
             res = plan_for(targets, None)
             clip = Clip(arm, res.trajectory_rad, res.times_s, smoothing_s=0.0)
-        else:  # as played: fitted to the joint limits, smoothed, slowed if it must be, through the limiter
-            res, scale = plan_within_limits(targets, arm, plan_for, cfg.min_scale)
-            clip = Clip(arm, res.trajectory_rad, res.times_s)
+        else:  # as played: fitted to the joint limits, timed against them as the player does, through the limiter
+            res, scale = plan_within_limits(targets, arm, plan_for, cfg.min_scale, tolerance=cfg.timing_tolerance,
+                                            keep_size=cfg.fit_to_limits == "slow")
+            clip = time_clip(Clip(arm, res.trajectory_rad, res.times_s)).clip
             clip = clip.slowed(clip.slowdown_for_limits())
     ts = np.arange(0.0, clip.duration_s + 1e-9, 1.0 / PLAYBACK_HZ)
     q = np.array([clip.at(x) for x in ts])
@@ -158,6 +177,9 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("csv", nargs="*", help="gesture CSV files (columns x,y or t,x,y; see sim/gesture_library.py)")
     ap.add_argument("--quick", action="store_true", help="3 gestures, even speed only")
+    ap.add_argument("--human-s", type=float, action="append", default=None, metavar="S",
+                    help="also each gesture as a person's arm motion of S seconds (at rest at both ends, "
+                         "minimum-jerk speed); repeatable; default 1.5 (none with --quick)")
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--stack", action="store_true",
                     help="through the real processes instead (hubot demo in imitation on each arm, then answers on "
@@ -166,6 +188,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--gestures", default=",".join(GESTURE_NAMES), help="--stack: library gestures, comma-separated")
     ap.add_argument("--keep", type=Path, help="--stack: keep the demos' reports, recordings and knowledge bases in this new or empty folder")
     args = ap.parse_args(argv)
+    if args.human_s is None:
+        args.human_s = [] if args.quick else [1.5]
     if args.stack:
         names = [n for n in args.gestures.split(",") if n]
         unknown = sorted(set(names) - set(GESTURE_NAMES))
@@ -180,40 +204,47 @@ def main(argv: list[str] | None = None) -> dict:
         write_json(args.out.with_name("fidelity_stack.json") if args.out == RESULTS else args.out, out)
         return out
     rows = []
-    warps = (0.0,) if args.quick else (0.0, 0.4)
+    # Speed profiles: the library's even phase speed, varied +-40 %, and a person's arm motion of
+    # --human-s seconds (at rest at both ends, minimum-jerk speed profile).
+    profiles = [("even", 0.0, None)] + ([] if args.quick else [("varied", 0.4, None)])
+    profiles += [(f"human {h:g} s", 0.0, h) for h in args.human_s]
     for g, (name, path_xy) in enumerate(gestures(args.csv, args.quick)):
-        for warp in warps:
-            uv, t = demonstration(path_xy, warp)
+        for speed, warp, human in profiles:
+            uv, t = demonstration(path_xy, warp, human)
             for arm in ("right", "left"):
-                row = {"gesture": name, "speed": "varied" if warp else "even", "arm": arm}
+                row = {"gesture": name, "speed": speed, "arm": arm}
                 for stage in ("before", "after", "limited"):
                     t0 = time.process_time()
                     xyz, ts, m, scale = reproduce(uv, t, arm, stage, seed=g)
                     plan_s = time.process_time() - t0
                     fid = compare_paths(uv, t, xyz, ts, arm)
-                    row[stage] = {"m": m, "disparity": fid.disparity, "timing_error": fid.timing_error,
+                    row[stage] = {"m": m, "extent_cm": extent_cm(xyz), "disparity": fid.disparity,
+                                  "timing_error": fid.timing_error,
                                   "timing_error_mean": fid.timing_error_mean, "direction_kept": fid.direction_kept,
                                   "rotation_deg": fid.rotation_deg, "time_ms": plan_s * 1000.0, "scale": scale}
                 rows.append(row)
         print(f"  done {name}", file=sys.stderr, flush=True)
     print("Fidelity: glove path -> targets -> SSGA-2 -> played clip -> FK hand path, against the glove path")
-    print(f"{'gesture':<13} {'speed':<6} {'arm':<5} | {'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} | "
-          f"{'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} {'ms':>5} | {'disp':>6} {'timing':>6} {'dir':>3} {'size':>5}")
-    print(f"{'':<26} | {'before (m=10, untimed)':<22} | {'after (follows the gesture)':<28} | as played")
+    print(f"{'gesture':<13} {'speed':<11} {'arm':<5} | {'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} | "
+          f"{'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} {'ms':>5} | {'disp':>6} {'timing':>6} {'dir':>3} {'size':>5} "
+          f"{'cm':>5}")
+    print(f"{'':<31} | {'before (m=10, untimed)':<22} | {'after (follows the gesture)':<28} | as played")
     for r in rows:
         b, a, lim = r["before"], r["after"], r["limited"]
-        print(f"{r['gesture']:<13} {r['speed']:<6} {r['arm']:<5} | {b['m']:>2} {b['disparity']:>6.3f} "
+        print(f"{r['gesture']:<13} {r['speed']:<11} {r['arm']:<5} | {b['m']:>2} {b['disparity']:>6.3f} "
               f"{b['timing_error']:>6.1%} {'yes' if b['direction_kept'] else 'NO':>3} | {a['m']:>2} "
               f"{a['disparity']:>6.3f} {a['timing_error']:>6.1%} {'yes' if a['direction_kept'] else 'NO':>3} "
               f"{a['time_ms']:>5.0f} | {lim['disparity']:>6.3f} {lim['timing_error']:>6.1%} "
-              f"{'yes' if lim['direction_kept'] else 'NO':>3} {lim['scale']:>5.2f}")
+              f"{'yes' if lim['direction_kept'] else 'NO':>3} {lim['scale']:>5.2f} {lim['extent_cm']:>5.1f}")
     summary = {}
     for stage in ("before", "after", "limited"):
         got = [r[stage] for r in rows]
         summary[stage] = {"disparity_max": max(a["disparity"] for a in got),
+                          "extent_cm_min": min(a["extent_cm"] for a in got),
                           "timing_error_max": max(a["timing_error"] for a in got),
                           "direction_kept_all": all(a["direction_kept"] for a in got)}
-        print(f"{stage}: worst disparity {summary[stage]['disparity_max']:.3f}, worst timing error "
+        print(f"{stage}: smallest hand extent {summary[stage]['extent_cm_min']:.1f} cm, "
+              f"worst disparity {summary[stage]['disparity_max']:.3f}, worst timing error "
               f"{summary[stage]['timing_error_max']:.1%}, direction kept everywhere: "
               f"{summary[stage]['direction_kept_all']}")
     out = {"python": platform.python_version(), "playback_hz": PLAYBACK_HZ, "rows": rows, "summary": summary}

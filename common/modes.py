@@ -30,4 +30,3 @@ class BehaviourName(str, Enum):
 
 #: Mode words in the order the docs list them.
 MODE_WORDS: tuple[str, ...] = tuple(m.value for m in Mode)
-BEHAVIOUR_WORDS: tuple[str, ...] = tuple(b.value for b in BehaviourName)

@@ -10,7 +10,7 @@ import zenoh
 
 from common.config.learning import SegmentationConfig
 from common.messages import HandSample
-from motion_cpu.behaviour.segmentation import GestureSegmenter
+from motion_cpu.learning.segmentation import GestureSegmenter
 
 
 def samples(path_uv: np.ndarray, duration_s: float, *, rate_hz: float = 30.0, rest_s: float = 1.0,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from evaluation.synthetic_gestures import HandVariation, Shape, arc, shape_dataset, strokes
+from evaluation.synthetic_gestures import Shape, arc, strokes
 
 HELDOUT_SHAPES: dict[str, Shape] = {
     # Closed: the person may start anywhere along them.
@@ -32,12 +32,6 @@ HELDOUT_SHAPES: dict[str, Shape] = {
     "X": (strokes([(-0.7, 1.0), (0.7, -1.0), (0.7, 1.0), (-0.7, -1.0)]), False),
     "e": (strokes([(-0.6, 0.0), (0.6, 0.0)], arc(0, 0, 0.6, 0.8, 0, 320, 28)), False),
 }
-
-
-def heldout_dataset(repetitions: int = 15, seed: int = 0, variation: HandVariation = HandVariation()
-                    ) -> tuple[list[np.ndarray], list[str]]:
-    """``repetitions`` varied paths (frames, 2) in pixels per held-out shape, shuffled, and their labels."""
-    return shape_dataset(HELDOUT_SHAPES, repetitions, seed, variation)
 
 
 def _heart(n: int = 48) -> np.ndarray:

@@ -7,7 +7,7 @@ import numpy as np
 
 from common.config import Config
 from evaluation.synthetic_gestures import gesture_dataset
-from motion_cpu.behaviour.segmentation import Gesture
+from motion_cpu.learning.segmentation import Gesture
 from motion_cpu.learning.knowledge_base import KnowledgeBase
 from motion_cpu.learning.learner import ImitationLearner
 

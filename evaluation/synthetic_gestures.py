@@ -160,12 +160,6 @@ def shape_dataset(shapes: dict[str, Shape], repetitions: int, seed: int,
     return [items[i][1] for i in order], [items[i][0] for i in order]
 
 
-def dev_dataset(repetitions: int = 10, seed: int = 0, variation: HandVariation = HandVariation()
-                ) -> tuple[list[np.ndarray], list[str]]:
-    """The development set the recognition defaults are tuned on: library gestures and ``DEV_SHAPES``."""
-    return shape_dataset({**library_shapes(), **DEV_SHAPES}, repetitions, seed, variation)
-
-
 # --- scores ---------------------------------------------------------------------------------------
 
 def node_agreement(nodes: list[int], labels: list[str]) -> tuple[float, bool]:

@@ -26,7 +26,8 @@ from common.messages import HandSample, HumanObservation, MotionState
 from common.modes import MODE_WORDS, BehaviourName, Mode
 from common.zenoh_session import Inbox, open_session
 from motion_cpu.actuation.arbiter import Arbiter, Channel
-from motion_cpu.actuation.player import Clip, Player
+from motion_cpu.actuation.player import Player
+from motion_cpu.actuation.safety import Safety
 from motion_cpu.actuation.servo_driver import ServoDriver
 from motion_cpu.behaviour.base import BehaviourContext
 from motion_cpu.behaviour.coordinator import Coordinator
@@ -35,13 +36,14 @@ from motion_cpu.behaviour.imitation import ImitationBehaviour
 from motion_cpu.behaviour.interaction import InteractionBehaviour
 from motion_cpu.behaviour.reproduction import ReproductionPolicy
 from motion_cpu.behaviour.search import SearchBehaviour
-from motion_cpu.behaviour.segmentation import GestureSegmenter
+from motion_cpu.learning.segmentation import GestureSegmenter
 from motion_cpu.diagnostics import DIAGNOSTICS
 from motion_cpu.events import EventSink
 from motion_cpu.head_pose import BaseYaw, HeadPosePublisher
 from motion_cpu.learning.knowledge_base import KnowledgeBase
 from motion_cpu.learning.learner import ImitationLearner
 from motion_cpu.operator_keys import OperatorKeys
+from motion_cpu.planning.clip import Clip
 
 log = logging.getLogger("hubot.motion")
 
@@ -71,10 +73,19 @@ class Motion:
         self.state_pub = self.session.declare_publisher(self.keys.motion_state)
         self.bus = open_bus(cfg.can)
         stack.callback(self.bus.shutdown)
-        self.kb = KnowledgeBase(Path(cfg.motion.data_dir).expanduser(), cfg.som.knowledge_file)
+        # Holds the data directory's lock for the process's life (`hubot kb reset`/`import` refuse meanwhile);
+        # a failed write (read-only or full disk) is one line, an event and a lost trial in the state.
+        self.kb = KnowledgeBase(Path(cfg.motion.data_dir).expanduser(), cfg.som.knowledge_file, lock=True,
+                                on_write_failed=lambda line: self.emit("knowledge_write_failed", error=line,
+                                                                       lost_trials=self.kb.lost_trials))
         stack.callback(self.kb.close)
         self.arbiter = Arbiter()
-        self.driver = ServoDriver(self.bus, cfg.can, self.arbiter, emit=self.emit).start()
+        # The one owner of the e-stop latch, the safe hold and the resume timer (the driver and the
+        # coordinator both obey it).
+        self.safety = Safety(resume_after_s=cfg.behaviour.resume_after_s,
+                             safe_hold_quiet_s=cfg.behaviour.safe_hold_quiet_s, emit=self.emit)
+        stack.callback(self.safety.close)
+        self.driver = ServoDriver(self.bus, cfg.can, self.arbiter, emit=self.emit, safety=self.safety).start()
         stack.callback(self.driver.close)
         if cfg.motion.head_pose_rate_hz > 0:
             head = HeadPosePublisher(self.session, self.keys.motion_head, self.driver.head_pose,
@@ -87,7 +98,7 @@ class Motion:
         stack.callback(self.coordinator.close)
         stack.callback(self.worker.close)
         self.operator = OperatorKeys(self.session, self.keys.motion_estop, self.keys.motion_mode,
-                                     estop_now=self.driver.engage_estop, on_estop=self._on_estop,
+                                     estop_now=self.safety.engage, on_estop=self._on_estop,
                                      on_mode=self._on_mode, emit=self.emit)
         stack.callback(self.operator.close)
         self.inbox.subscribe(self.session, self.keys.sensing_hand, HandSample.decode, self.coordinator.on_hand)
@@ -115,7 +126,7 @@ class Motion:
             BehaviourName.IMITATION: ImitationBehaviour(self.ctx, self.worker, head, cfg.motion.imitation_arm,
                                                         cfg.behaviour),
         }
-        return Coordinator(self.ctx, behaviours, cfg.motion.mode, cfg.behaviour)
+        return Coordinator(self.ctx, behaviours, cfg.motion.mode, cfg.behaviour, self.safety)
 
     def _start_behaviours(self) -> None:
         """Coordinate behaviours, or play the diagnostic motion instead (it owns the head and arms)."""
@@ -143,9 +154,14 @@ class Motion:
         self.publish_state()
 
     def _on_estop(self, word: str) -> None:
+        """The rest of an operator's e-stop word (an engage reached the bus in the Zenoh callback)."""
         if word == "release":
-            self.driver.release_estop()
-        self.coordinator.set_hold("estop", word == "engage", "e-stop engaged")
+            done, why = self.safety.release()
+            if not done:
+                log.warning("e-stop release refused: %s", why)
+                self.emit("estop_release_refused", reason=why)
+                self.publish_state()
+                return
         self.emit("estop", state=word)
         self.publish_state()
 
@@ -174,7 +190,8 @@ class Motion:
                            peers=peers, rejected_messages=self.inbox.total_rejected + self.operator.total_rejected,
                            rejected_frames=self.driver.rejected_frames,
                            learning=behaviours[BehaviourName.IMITATION.value] | {
-                               "answered": behaviours[BehaviourName.INTERACTION.value].get("answered", 0)},
+                               "answered": behaviours[BehaviourName.INTERACTION.value].get("answered", 0),
+                               "lost_trials": self.kb.lost_trials},
                            coordination=summary | {"search": behaviours[BehaviourName.SEARCH.value],
                                                    "interaction": behaviours[BehaviourName.INTERACTION.value]},
                            wheels=self.driver.wheels_report(time.monotonic()), bus=self.driver.bus_report(),
@@ -186,16 +203,6 @@ class Motion:
     def publish_state(self) -> None:
         self.state_pub.put(self.state().encode())
 
-    def _watch_safe_hold(self, now_s: float) -> None:
-        """Mirror the driver's safe hold into the coordinator; end it after a quiet spell with no new evidence."""
-        evidence = sum(self.driver.foreign_frames.values()) + self.driver.forged_states
-        if evidence != self._evidence:
-            self._evidence, self._evidence_s = evidence, now_s
-        if self.driver.safe_hold and now_s - self._evidence_s >= self.cfg.behaviour.safe_hold_quiet_s:
-            self.driver.clear_safe_hold()
-            self.emit("safe_hold_cleared", quiet_s=round(now_s - self._evidence_s, 1), evidence=evidence)
-        self.coordinator.set_hold("safe_hold", self.driver.safe_hold, f"servo driver safe hold ({self.driver.hold_reason})")
-
     def _healthy(self, now_s: float) -> bool:
         """The command thread is alive and cycling (the process's watchdog is fed only then)."""
         last = self.driver.last_cycle_s
@@ -204,11 +211,9 @@ class Motion:
     def run(self) -> None:
         now = time.monotonic()
         next_state = now
-        self._evidence, self._evidence_s = -1, now
         while not self.stop.wait(0.05):
             now = time.monotonic()
             beat(healthy=self._healthy(now))
-            self._watch_safe_hold(now)
             if now >= next_state:
                 next_state = max(next_state + self.cfg.motion.state_period_s, now)
                 self.publish_state()

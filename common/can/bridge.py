@@ -34,6 +34,9 @@ log = logging.getLogger("hubot.canbus")
 #: A client must finish its HTTP request in this long, and send its bus request after the upgrade.
 HEADER_TIMEOUT_S = 5.0
 REQUEST_TIMEOUT_S = 5.0
+#: And both within this long of connecting, however it drips them: the socket's timeout above is per
+#: read, so a client sending one header line every 3 s would otherwise hold its thread for ever.
+REQUEST_DEADLINE_S = 5.0
 #: At most this many WebSocket clients at once (the sim, the motion process, a few tools).
 MAX_CLIENTS = 16
 
@@ -99,6 +102,21 @@ class _Handler(ClientRequestHandler):
     def setup(self) -> None:
         super().setup()
         self.request.settimeout(HEADER_TIMEOUT_S)  # a client that never finishes its request is dropped
+        self._deadline = threading.Timer(REQUEST_DEADLINE_S, self._drop_slow_client)
+        self._deadline.daemon = True
+        self._deadline.start()
+
+    def _drop_slow_client(self) -> None:
+        """The request (headers and bus request) did not arrive within its deadline: close the socket."""
+        log.info("bridge client dropped: no complete request within %.0f s", REQUEST_DEADLINE_S)
+        try:
+            self.request.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+
+    def finish(self) -> None:
+        self._deadline.cancel()
+        super().finish()
 
     def do_GET(self) -> None:
         server: SecureRemoteServer = self.server  # type: ignore[assignment]
@@ -137,6 +155,7 @@ class _Handler(ClientRequestHandler):
         except (RemoteServerError, WebsocketClosed, OSError, ValueError, can.CanError) as err:
             log.info("bridge client dropped before its bus request: %s", err)
             return
+        self._deadline.cancel()  # a whole request in time: the connection may now live as long as it likes
         session.run()
         self.close_connection = True
 

@@ -226,8 +226,13 @@ def decode(msg: can.Message) -> Frame:
     raise CanFrameError(f"frame ID 0x{fid:03X} is in the DBC but not handled")  # pragma: no cover
 
 
+#: The servo bus's bit rate (bit/s). Set where the interface comes up, not by the processes:
+#: ``BitRate=`` in deploy/networkd/80-hubot-can0.network (a test keeps the two equal).
+BUS_BITRATE = 1_000_000
+
+
 def bus_load_fraction(nodes: int, command_hz: float, state_hz: float, heartbeat_hz: float,
-                      bitrate: int = 1_000_000, bits_per_frame: int = 135) -> float:
+                      bitrate: int = BUS_BITRATE, bits_per_frame: int = 135) -> float:
     """Worst-case share of the bus the periodic traffic uses (8-byte frames, 135 bit-times each)."""
     frames_per_s = nodes * (command_hz + state_hz + heartbeat_hz)
     return frames_per_s * bits_per_frame / bitrate

@@ -21,6 +21,7 @@ else:  # pragma: no cover - Python 3.10
 
 from common.config.behaviour import BehaviourConfig
 from common.config.camera import CameraConfig
+from common.config.cia402 import Cia402Config
 from common.config.demo import DemoConfig
 from common.config.learning import FsnnConfig, SegmentationConfig, SomConfig, Ssga2Config
 from common.config.motion import MotionConfig
@@ -42,6 +43,7 @@ class Config:
 
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     can: CanConfig = field(default_factory=CanConfig)
+    cia402: Cia402Config = field(default_factory=Cia402Config)
     camera: CameraConfig = field(default_factory=CameraConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     sensing: SensingConfig = field(default_factory=SensingConfig)
@@ -68,6 +70,12 @@ MOVED_KEYS: dict[tuple[str, str], str] = {
     ("sim", "camera_fov_deg"): "camera.hfov_deg",
     ("sensing", "follow_view"): 'sensing.camera_motion ("fixed" for false; "head" or "image" for true)',
     ("sensing", "use_head_pose"): 'sensing.camera_motion ("head" uses the head\'s pose; "image" leaves it out)',
+}
+
+#: Keys that were removed, (section, old key) -> why and what to do instead: refused with that line.
+REMOVED_KEYS: dict[tuple[str, str], str] = {
+    ("can", "bitrate"): "the bus's bit rate is set where the interface comes up (BitRate= in "
+                        "deploy/networkd/80-hubot-can0.network), never by a process; delete the key",
 }
 
 
@@ -97,6 +105,8 @@ def _merge(tree: dict[str, dict[str, Any]], updates: Mapping[str, Any], origin: 
         for key, value in values.items():
             if (section, key) in MOVED_KEYS:
                 raise ConfigError(f"config {origin}: {section}.{key} moved to {MOVED_KEYS[section, key]}")
+            if (section, key) in REMOVED_KEYS:
+                raise ConfigError(f"config {origin}: {section}.{key} was removed: {REMOVED_KEYS[section, key]}")
             if key not in known:
                 raise ConfigError(f"config {origin}: unknown key [{section}] {key}; keys are: {', '.join(sorted(known))}")
             tree.setdefault(section, {})[key] = value

@@ -134,9 +134,14 @@ class SomConfig:
     answer_threshold: float = 0.5
     #: Knowledge base file inside the motion data directory.
     knowledge_file: str = "knowledge.db"
+    #: Largest export `hubot kb import` reads (MB, 10^6 bytes); a larger file, device or pipe is
+    #: refused before it fills memory. An export is ~0.3 MB of maps (32 nodes) plus ~2 kB per trial:
+    #: 64 MB holds some 30,000 trials.
+    knowledge_import_max_mb: float = 64.0
 
     def __post_init__(self) -> None:
         s = "som"
+        f.number(s, "knowledge_import_max_mb", self.knowledge_import_max_mb, lo=0.0, lo_open=True, hi=100000.0)
         f.number(s, "nodes", self.nodes, lo=1, hi=1000, integer=True)
         f.number(s, "epochs", self.epochs, lo=1, hi=100000, integer=True)
         for key in ("learning_rate", "learning_rate_end", "online_rate"):
@@ -151,6 +156,7 @@ class SomConfig:
 
 
 FIT_TO_LIMITS = ("shrink", "slow")
+TARGET_MAPPINGS = ("reach", "square")
 
 
 @dataclass
@@ -195,19 +201,37 @@ class Ssga2Config:
     #: Height (m) of the centre of the mapped path, and its lateral offset from the shoulder (m, outward).
     target_center_z_m: float = 0.62
     target_center_out_m: float = 0.08
-    #: Half-size (m) of the square region the image maps onto (the image's larger side).
+    #: How the hand path maps into the plane. "reach" (default): each gesture is centred in the arm's
+    #: reachable region in the plane (computed from the kinematics and joint limits,
+    #: ``motion_cpu/planning/reach.py``) at ``reach_gain`` times the scale that fits the whole image
+    #: into that region, and scaled down where it would not fit ``reach_margin_m`` inside. "square":
+    #: the image onto a fixed square of half-size ``target_half_size_m`` around the centre above (the
+    #: old mapping; gestures come out small).
+    target_mapping: str = "reach"
+    #: "reach": a gesture's size against the whole image fitted into the reach. 1.5 draws a gesture
+    #: across a third of the image's width about 23 cm across, a whole-image one across the reach.
+    reach_gain: float = 1.5
+    #: "reach": every mapped point stays this far (m) inside the reachable region (away from the
+    #: stretched-out arm and the joint limits).
+    reach_margin_m: float = 0.05
+    #: "square": half-size (m) of the square region the image maps onto (the image's larger side).
     target_half_size_m: float = 0.12
-    #: A gesture too fast for the arm at its demonstrated size and tempo (it would ask more than the
-    #: clip's share of a joint's speed, acceleration or jerk limit): "shrink" plans it smaller, down to
-    #: ``min_scale``, so it keeps the person's tempo and shape; "slow" keeps the size and plays it
-    #: slower. Either way the player slows whatever still does not fit (docs/learning.md).
+    #: A gesture too fast for the arm at its mapped size and tempo (the arm would fall behind the
+    #: person by more than ``timing_tolerance``): "shrink" plans it smaller, down to ``min_scale``, so
+    #: it keeps the person's tempo and shape; "slow" keeps the size and plays it later where it must.
+    #: Either way the player keeps every joint within its limits (docs/learning.md).
     fit_to_limits: str = "shrink"
     min_scale: float = 0.3
+    #: The player times each motion against the joints' speed and acceleration limits, tracking the
+    #: person's clock (``motion_cpu/planning/timing.py``, TOPP-RA). "shrink" plans smaller while the
+    #: arm would fall behind the person by more than this share of the gesture's duration.
+    timing_tolerance: float = 0.07
 
     def __post_init__(self) -> None:
         s = "ssga2"
         f.choice(s, "fit_to_limits", self.fit_to_limits, FIT_TO_LIMITS)
         f.number(s, "min_scale", self.min_scale, lo=0.05, hi=1.0)
+        f.number(s, "timing_tolerance", self.timing_tolerance, lo=0.0, hi=1.0)
         f.number(s, "population", self.population, lo=4, hi=100000, integer=True)
         f.number(s, "evaluations", self.evaluations, lo=1, hi=10_000_000, integer=True)
         f.number(s, "intermediate_points", self.intermediate_points, lo=2, hi=1000, integer=True)
@@ -229,3 +253,6 @@ class Ssga2Config:
         f.number(s, "target_center_z_m", self.target_center_z_m, lo=0.0, hi=2.0)
         f.number(s, "target_center_out_m", self.target_center_out_m, lo=-0.3, hi=0.38)
         f.number(s, "target_half_size_m", self.target_half_size_m, lo=0.0, lo_open=True, hi=0.3)
+        f.choice(s, "target_mapping", self.target_mapping, TARGET_MAPPINGS)
+        f.number(s, "reach_gain", self.reach_gain, lo=0.0, lo_open=True, hi=10.0)
+        f.number(s, "reach_margin_m", self.reach_margin_m, lo=0.0, hi=0.2)

@@ -127,7 +127,6 @@ class CanConfig:
     interface: str = "remote"
     #: socketcan: the interface name; remote: ws://HOST:PORT/; virtual: a channel name.
     channel: str = "ws://127.0.0.1:54701/"
-    bitrate: int = 1_000_000
     #: hubot-canbus: address and port of the python-can-remote server (loopback by default).
     bridge_host: str = "127.0.0.1"
     bridge_port: int = 54701
@@ -150,7 +149,6 @@ class CanConfig:
         s = "can"
         f.choice(s, "interface", self.interface, CAN_INTERFACES)
         f.text(s, "channel", self.channel)
-        f.number(s, "bitrate", self.bitrate, lo=10_000, hi=1_000_000, integer=True)
         if not isinstance(self.bridge_host, str) or is_wildcard_host(self.bridge_host):
             f.fail(s, "bridge_host", self.bridge_host, "a wildcard or empty address is not allowed: the bridge carries "
                    "the servo bus, bind a concrete address such as 127.0.0.1")

@@ -18,9 +18,10 @@ class SuperviseConfig:
     start_limit_burst: int = 5
     start_limit_interval_s: float = 60.0
     #: A child whose main loop sends no heartbeat (WATCHDOG=1) for this long is hung: killed and restarted (s).
-    watchdog_s: float = 3.0
+    #: As the units' WatchdogSec=5: a 3 s stall (beats come every quarter of it) is a pause, not a hang.
+    watchdog_s: float = 5.0
     #: A child that sends no heartbeat and whose liveliness token is gone this long is hung (s).
-    liveliness_timeout_s: float = 3.0
+    liveliness_timeout_s: float = 5.0
     #: A (re)started child must say READY=1 within this time (s).
     ready_timeout_s: float = 60.0
 

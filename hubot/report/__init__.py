@@ -85,6 +85,8 @@ def _trial_rows(s: Session) -> list[dict[str, Any]]:
                      ("known" if e.result == "recognised" else None),
                      "fitness": d.get("fitness"), "mean_error_mm": d.get("mean_error_mm"),
                      "evaluations": d.get("evaluations"), "plan_ms": d.get("plan_ms"), "scale": d.get("scale"),
+                     # What the trial gave up to fit the arm at the person's tempo (docs/learning.md).
+                     "size_cm": d.get("size_cm"), "lateness": d.get("lateness"), "gave_up": d.get("gave_up"),
                      "answer": d.get("answer"),
                      "duration_s": e.duration_s,
                      "to_result_s": end_s(e.result_t_ns), "to_played_s": end_s(e.played_t_ns)})

@@ -71,13 +71,53 @@ def compared_path(s: Session, ep: Episode) -> tuple[str, np.ndarray, np.ndarray,
     return arm, xyz, times, f"robot's {arm} hand"
 
 
+def reach_axes(ax, arm: str, xyz: np.ndarray, plane_x_m: float | None = None, colour: str = "tab:orange") -> None:
+    """The robot hand's path (n, 3) on fixed axes: the arm's reachable region in the target plane (grey,
+    ``motion_cpu/planning/reach.py``), seen from the front, so its size reads against what the arm can reach."""
+    from common.config.learning import Ssga2Config
+    from motion_cpu.planning import reach
+
+    region = reach.region(arm, Ssga2Config().target_plane_x_m if plane_x_m is None else plane_x_m)
+    y0, y1, z0, z1 = region.extent_m()
+    ax.contourf(region.ys, region.zs, region.mask.T.astype(float), levels=[0.5, 1.5], colors=["0.9"])
+    ax.contour(region.ys, region.zs, region.mask.T.astype(float), levels=[0.5], colors=["0.6"], linewidths=0.8)
+    if len(xyz):
+        ax.plot(xyz[:, 1], xyz[:, 2], "-", color=colour)
+        ax.plot(xyz[0, 1], xyz[0, 2], "o", color="tab:green")
+        size = float(np.max(np.ptp(xyz[:, 1:], axis=0))) * 100.0
+        ax.text(0.02, 0.02, f"{size:.0f} cm across", transform=ax.transAxes, fontsize=7)
+    pad = 0.04
+    # Seen from the front, facing the robot: its left (+y) on the viewer's right.
+    ax.set_xlim(y0 - pad, y1 + pad)
+    ax.set_ylim(z0 - pad, z1 + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("y (m, robot's left)", fontsize=7)
+    ax.set_ylabel("z (m)", fontsize=7)
+    ax.tick_params(labelsize=6)
+
+
 def fig7(s: Session, ep: Episode, out: Path, n: int = 4) -> str:
-    """Head-camera frames with the detected hand marked, beside the robot reproducing it (outside view)."""
+    """Head-camera frames with the detected hand marked, beside the robot reproducing it (outside view);
+    in the last column the person's hand path (image) above the robot hand's path on the arm's reach."""
     frames = [f for f in range(ep.frames[0], ep.frames[1] + 1) if f in s.camera]
     picks = [frames[int(i)] for i in np.linspace(0, len(frames) - 1, n)] if frames else []
     _, _, _, truths = robot_path(s, ep)
     poses = [truths[int(i)] for i in np.linspace(0, len(truths) - 1, n)] if truths else []
-    fig, axes = plt.subplots(2, n, figsize=(2.6 * n, 4.6))
+    fig, all_axes = plt.subplots(2, n + 1, figsize=(2.6 * (n + 1), 4.6))
+    axes = all_axes[:, :n]
+    uv, _ = person_path(s, ep)
+    a = all_axes[0, n]
+    if len(uv):
+        a.plot(uv[:, 0], uv[:, 1], "-", color="tab:blue")
+        a.plot(uv[0, 0], uv[0, 1], "o", color="tab:green")
+    a.set_xlim(0, 160)
+    a.set_ylim(120, 0)
+    a.set_aspect("equal")
+    a.set_title("person's hand (px)", fontsize=8)
+    a.tick_params(labelsize=6)
+    arm, xyz, _, label = compared_path(s, ep)
+    reach_axes(all_axes[1, n], arm, xyz)
+    all_axes[1, n].set_title(f"{label}, on its reach", fontsize=8)
     for k in range(n):
         ax = axes[0, k]
         if k < len(picks):
@@ -123,7 +163,7 @@ def fig8(s: Session, out: Path) -> str:
 def fig9_10(s: Session, ep: Episode, out: Path, fidelity: dict[str, Any] | None, note: str) -> str:
     """The person's hand path (image) beside the robot hand's path (front view), with the fidelity."""
     uv, _ = person_path(s, ep)
-    _, xyz, _, label = compared_path(s, ep)
+    arm, xyz, _, label = compared_path(s, ep)
     fig, (a, b) = plt.subplots(1, 2, figsize=(7.6, 3.4))
     if len(uv):
         a.plot(uv[:, 0], uv[:, 1], "-", color="tab:blue")
@@ -133,15 +173,12 @@ def fig9_10(s: Session, ep: Episode, out: Path, fidelity: dict[str, Any] | None,
     a.set_aspect("equal")
     a.set_title(f"person: {ep.name} (head camera, px)", fontsize=8)
     a.legend(fontsize=7)
-    if len(xyz):
-        b.plot(xyz[:, 1], xyz[:, 2], "-", color="tab:orange")
-        b.plot(xyz[0, 1], xyz[0, 2], "o", color="tab:green")
-    b.set_aspect("equal", adjustable="datalim")
-    b.set_xlabel("y (m, robot's left)")
-    b.set_ylabel("z (m)")
-    b.set_title(f"{label} (sim truth, seen from the front)", fontsize=8)
+    reach_axes(b, arm, xyz)  # fixed axes: the arm's reach in the target plane, not the path's own box
+    b.set_title(f"{label} (sim truth, seen from the front, on the arm's reach)", fontsize=8)
     text = (f"disparity {fidelity['disparity']:.3f}, timing error {fidelity['timing_error']:.3f}, "
             f"direction kept: {fidelity['direction_kept']}" if fidelity else note)
+    if ep.detail.get("gave_up"):  # what the trial gave up to fit the arm at the person's tempo
+        text += f"; gave up: {ep.detail['gave_up']} (size {ep.detail.get('scale')}, lateness {ep.detail.get('lateness')})"
     fig.suptitle(f"Figs. 9-10: {ep.name} (node {ep.node}) - {text}", fontsize=9)
     return _save(fig, out)
 

@@ -51,7 +51,8 @@ def page(summary: dict[str, Any]) -> str:
     parts.append(_table(s["trials"], [("episode", "#"), ("gesture", "gesture"), ("result", "result"), ("node", "node"),
                                       ("status", "new/known"), ("fitness", "fitness"), ("mean_error_mm", "mean error mm"),
                                       ("evaluations", "evaluations"), ("plan_ms", "plan ms"), ("scale", "planned size"),
-                                      ("answer", "answer"),
+                                      ("size_cm", "hand cm"), ("lateness", "behind the person"),
+                                      ("gave_up", "gave up"), ("answer", "answer"),
                                       ("duration_s", "gesture s"), ("to_result_s", "gesture end -> result s"),
                                       ("to_played_s", "gesture end -> played s")]))
     parts.append(_table([{"k": k, "v": v} for k, v in s["timings"].items()], [("k", "timing"), ("v", "value")]))

@@ -86,10 +86,6 @@ class JointLimiter:
     def velocities(self) -> dict[str, float]:
         return dict(zip(self.names, self._inp.current_velocity))
 
-    @property
-    def accelerations(self) -> dict[str, float]:
-        return dict(zip(self.names, self._inp.current_acceleration))
-
     def time_to_reach(self, goal: Mapping[str, float]) -> float:
         """Time (s) the generator needs from its current state to come to rest at ``goal`` (its position joints
         named there, clamped to their limits), at the joint table's limits: a joint still moving the other

@@ -1,7 +1,8 @@
 """Play learned arm motions: a ``Clip`` per arm, claimed on the arbiter, timed like the demonstration.
 
-Each clip (``clip.py``: timed configurations, smoothed) first approaches its first
-configuration from where the arm is, then plays, holds the last one briefly and frees the
+Each clip (``motion_cpu/planning/clip.py``: timed configurations) is timed along its joint path
+against the joints' limits, as near the demonstrated tempo as they allow (``planning/timing.py``,
+TOPP-RA), smoothed; it first approaches its first configuration from where the arm is, then plays, holds the last one briefly and frees the
 arm, which the trajectory generator then brings back to rest. A clip may start later than
 the others (a phase offset for both-arm answers).
 """
@@ -12,9 +13,10 @@ from typing import Callable, Mapping
 
 from common.joints import ARM_JOINTS, BY_NAME
 from motion_cpu.actuation.arbiter import ARM_CHANNEL, Arbiter
-from motion_cpu.actuation.clip import Clip
+from motion_cpu.planning.clip import Clip
+from motion_cpu.planning.timing import time_clip
 
-__all__ = ["Clip", "Player", "approach_time_s"]
+__all__ = ["Player", "approach_time_s"]
 
 #: Shortest approach to a clip's first configuration, and the share of a joint's speed limit used.
 MIN_APPROACH_S = 0.5
@@ -50,16 +52,30 @@ class Player:
         self._ends: dict[str, tuple[str, float]] = {}  # arm -> (owner, end time)
         #: How long the last ``play`` spent approaching the clips' first configurations (s).
         self.last_approach_s = 0.0
-        #: How much slower than demonstrated the last ``play`` runs to stay within the joint limits.
+        #: How much longer than demonstrated the last ``play`` runs to stay within the joint limits.
         self.last_slowdown = 1.0
+        #: The timing of each clip of the last ``play`` (``planning.timing.Timing``) and the clips as played.
+        self.last_timing: list = []
+        self.last_clips: list[Clip] = []
 
     def play(self, owner: str, clips: list[tuple[Clip, float]], now_s: float) -> float:
         """Play each (clip, delay_s) on its arm; returns when the last one ends (monotonic s)."""
         measured = self._measured()
-        # Slow the whole set alike where a clip asks too much of a joint, so phases stay as planned.
+        # Each clip is timed along its joint path against the joints' limits, as near the demonstrated
+        # tempo as they allow (``planning/timing.py``); the delays stretch like the slowest clip, so
+        # phases stay as planned. Whatever still asks too much is slowed as a whole (the last check).
+        # A clip timed already (an answer: its motion was timed once, when learned or first recognised)
+        # plays as it is.
+        timed = [None if c.timed else time_clip(c) for c, _ in clips]
+        played = [c if t is None else t.clip for t, (c, _) in zip(timed, clips)]
+        stretch = max(p.duration_s / c.duration_s for p, (c, _) in zip(played, clips))
+        clips = [(p, d * stretch) for p, (_, d) in zip(played, clips)]
         slowdown = max(c.slowdown_for_limits() for c, _ in clips)
         clips = [(c.slowed(slowdown), d * slowdown) for c, d in clips]
-        self.last_slowdown = slowdown
+        self.last_slowdown = stretch * slowdown
+        self.last_timing = [t for t in timed if t is not None]
+        #: The clips as played (timed, smoothed): their ``duration_s`` is how long each arm moves.
+        self.last_clips = [c for c, _ in clips]
         # One approach for all, so clips without a delay start together (same phase).
         approach_s = 0.0
         for c, _ in clips:

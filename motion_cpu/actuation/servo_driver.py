@@ -3,8 +3,10 @@
 Every command goes source -> ``JointLimiter.step`` -> clamp -> JointCommand/WheelCommand
 with this process's controller session. NaN is rejected (the last good target stays). The
 driver never receives its own frames, so any controller frame it sees is foreign: it is
-counted, raised as an event and puts the driver in a safe hold (the measured pose). After
-any pause the limiter restarts from the measured pose, so nothing jumps. See docs/can.md.
+counted, raised as an event and latches the e-stop on every servo (an attack: only the
+operator releases it); a forged state puts the driver in a safe hold (the measured pose).
+Both are decided by :class:`~motion_cpu.actuation.safety.Safety`. After any pause the
+limiter restarts from the measured pose, so nothing jumps. See docs/can.md.
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ from common.ratelimit import RateLimitedLog
 from motion_cpu.actuation import bus_watch as bw
 from motion_cpu.actuation.bus_watch import EventLimiter, JointHealth
 from motion_cpu.actuation.limiter import JointLimiter
+from motion_cpu.actuation.safety import BUS, OPERATOR, Safety
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +52,7 @@ class ServoDriver:
 
     def __init__(self, bus: can.BusABC, cfg: CanConfig, source: TrajectorySource, *,
                  emit: bw.Emit | None = None, session: int | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, safety: Safety | None = None) -> None:
         self.bus, self.cfg = bus, cfg
         self.clock = clock
         self._source = source
@@ -68,13 +71,11 @@ class ServoDriver:
             self._limiters[j.node_id].reset({j.name: NEUTRAL_POSE_RAD[j.name]})
         self.targets: dict[str, float] = {j.name: NEUTRAL_POSE_RAD[j.name] for j in JOINTS} | {w.name: 0.0 for w in WHEELS}
         self.sent = dict(self.targets)
-        self._estop = False
-        #: Who latched the e-stop: "controller" (engage_estop) or "bus" (another node; the driver mirrors it).
-        self.estop_source: str | None = None
+        #: The e-stop latch and the safe hold live there; this driver only sends what they decide.
+        self.safety = safety or Safety(clock=clock, emit=emit)
+        self.safety.attach(self._send_engage, self._send_release)
         self._released_s: float | None = None
         self._last_estop_s = 0.0
-        #: Why the driver holds the measured pose instead of following the source (None: it follows).
-        self.hold_reason: str | None = None
         self._reseed_all = False
         self._reseed_nodes: set[int] = set()
         self.foreign_frames: dict[str, int] = {"JointCommand": 0, "WheelCommand": 0, "EStop": 0}
@@ -123,7 +124,17 @@ class ServoDriver:
 
     @property
     def estop(self) -> bool:
-        return self._estop
+        return self.safety.latched
+
+    @property
+    def estop_source(self) -> str | None:
+        """Who latched the e-stop: ``operator``, ``bus`` (another node's latch, mirrored) or ``attack``."""
+        return self.safety.source
+
+    @property
+    def hold_reason(self) -> str | None:
+        """Why the driver holds the measured pose instead of following the source (None: it follows)."""
+        return self.safety.hold_reason
 
     @property
     def send_errors(self) -> int:
@@ -131,24 +142,28 @@ class ServoDriver:
 
     @property
     def safe_hold(self) -> bool:
-        """True while the driver holds the measured pose (after foreign or forged frames) until cleared."""
-        return self.hold_reason is not None
+        """True while the driver holds the measured pose (after forged frames) until the safety clears it."""
+        return self.safety.holding
 
     def clear_safe_hold(self) -> None:
-        """Follow the source again, from where the limiter is (the coordinator decides when)."""
-        with self._lock:
-            self.hold_reason = None
+        """Follow the source again, from where the limiter is."""
+        self.safety.clear_hold()
 
     # -- e-stop ---------------------------------------------------------------------------------
     def engage_estop(self) -> None:
-        """Latch the e-stop: the EStop frame goes out first; no command frame follows it."""
-        self._estop = True  # the send gate: every later command frame is refused under the sender's lock
+        """The operator's e-stop: the latch closes the send gate and the EStop frame goes out first."""
+        self.safety.engage(OPERATOR)
+
+    def release_estop(self) -> tuple[bool, str]:
+        """The operator's release (refused while an attacker is on the bus): (done, why)."""
+        return self.safety.release()
+
+    def _send_engage(self) -> None:
+        """The EStop frame (the safety has closed the gate already: no command frame follows it)."""
         self._tx.send(proto.encode_estop(True, next(self._estop_counter), session=self.session))
         self._last_estop_s = self.clock()
-        self.estop_source = self.estop_source or "controller"
-        log.warning("e-stop engaged")
 
-    def release_estop(self) -> None:
+    def _send_release(self, unlatch: Callable[[], None]) -> None:
         """Release the latch with this session; the limiter restarts at rest at the measured pose.
 
         The servos stay where they are until the source asks for something else (the
@@ -160,7 +175,7 @@ class ServoDriver:
                 self._reseed_everything_locked()
                 self._released_s = now
             self._tx.send(proto.encode_estop(False, next(self._estop_counter), session=self.session))
-            self._estop, self.estop_source = False, None
+            unlatch()
             self._last_ok_send_s = None
         log.warning("e-stop released: the limiter restarts from the measured pose")
 
@@ -198,7 +213,8 @@ class ServoDriver:
     def _cycle(self, now_s: float, gap_s: float, sample_s: float) -> None:
         """One command cycle: liveness, re-seeding, source (at ``sample_s``), limiter, clamp, one frame per node."""
         self._liveness(now_s)
-        if self._estop:
+        self.safety.tick(now_s)
+        if self.safety.latched:
             self._last_ok_send_s = None
             if now_s - self._last_estop_s >= 1.0 / self.cfg.heartbeat_rate_hz:
                 self._tx.send(proto.encode_estop(True, next(self._estop_counter), session=self.session))
@@ -212,7 +228,7 @@ class ServoDriver:
                 self._reseed_everything_locked()
         with self._lock:
             self._apply_reseeds_locked()
-            holding = self.hold_reason is not None
+            holding = self.safety.holding
         wanted = {} if holding else self._wanted(sample_s)
         self._counter = (self._counter + 1) & 0xFF
         attempted = sent = 0
@@ -248,7 +264,7 @@ class ServoDriver:
         self.cycles += 1
 
     def _commands_allowed(self) -> bool:
-        return not self._estop
+        return not self.safety.latched
 
     def _streamable(self, h: JointHealth) -> bool:
         """Stream only to a live servo whose pose we know, and not to one latched in e-stop.
@@ -332,20 +348,26 @@ class ServoDriver:
             self._state(frame, now_s)
 
     def _enter_safe_hold_locked(self, reason: str) -> None:
-        if self.hold_reason is None:
+        if self.safety.forged("forged_state", reason):
             self._reseed_all = True  # stop where the servos are, not where the stream was going
-        self.hold_reason = reason
 
     def _foreign(self, frame: proto.Frame) -> None:
-        """A controller frame this process did not send (it never receives its own)."""
+        """A controller frame this process did not send (it never receives its own).
+
+        Another node's EStop engage is mirrored (anyone may stop the robot); a foreign release or
+        command is an attack: the e-stop latches on every servo at once, the operator releases it.
+        """
         if isinstance(frame, proto.EStopFrame):
             kind, detail = "EStop", {"engage": frame.engage, "session": frame.session}
         else:
             kind = FRAME_KIND[type(frame)]
             detail = {"joints": [proto.BUS_NODES[frame.node_id].name], "session": frame.session}
+        if isinstance(frame, proto.EStopFrame) and frame.engage:
+            self.safety.engage(BUS, "EStop frame from another node")
+        else:
+            self.safety.attack(f"foreign {kind}", f"foreign {kind} on the bus")
         with self._lock:
             self.foreign_frames[kind] += 1
-            self._enter_safe_hold_locked("foreign_frames")
             counts = dict(self.foreign_frames)
         self.events("foreign_frame", frame=kind, foreign_frames=counts, **detail)
 
@@ -398,14 +420,13 @@ class ServoDriver:
                 h.velocity_rad_s = frame.velocity_rad_s
                 h.watchdog_hold, h.estop_latched, h.clamped = frame.watchdog_hold, frame.estop_latched, frame.clamped
                 h.last_state_s = now_s
-                mirror = (frame.estop_latched and not self._estop
+                mirror = (frame.estop_latched and not self.safety.latched
                           and (self._released_s is None or now_s - self._released_s > self.heartbeat_timeout_s))
         if reason is not None:
             self.events("forged_state", joints=[h.name], reason=reason)
         if mirror:
             # Latched by another node: stop streaming at once and keep the latch ours until released.
-            self.estop_source = "bus"
-            self.engage_estop()
+            self.safety.engage(BUS, f"{h.name} reports an e-stop latched elsewhere")
             self.events("estop_latched_elsewhere", joints=[h.name])
 
     # -- reports ----------------------------------------------------------------------------------
@@ -465,8 +486,8 @@ class ServoDriver:
     def bus_report(self) -> dict[str, object]:
         """The CAN edge at a glance: session, e-stop, safe hold, foreign and forged frames, errors."""
         with self._lock:
-            return {"session": f"{self.session:04x}", "estop": self._estop, "estop_source": self.estop_source,
-                    "safe_hold": self.hold_reason is not None, "hold_reason": self.hold_reason,
+            return {"session": f"{self.session:04x}", "estop": self.safety.latched, "estop_source": self.estop_source,
+                    "safe_hold": self.safety.holding, "hold_reason": self.hold_reason,
                     "foreign_frames": dict(self.foreign_frames), "forged_states": self.forged_states,
                     "implausible_states": self.implausible_states, "rejected_frames": self.rejected_frames,
                     "rejected_targets": self.rejected_targets, "send_errors": self._tx.errors,

@@ -3,7 +3,8 @@ e-stop, safe holds and lost peers, and the ``auto`` policy (docs/behaviour.md).
 
 A small explicit state machine. What runs is, in order of precedence:
 1. ``idle`` (hold the measured pose) while the e-stop is latched or the servo driver is in a
-   safe hold, and for ``behaviour.resume_after_s`` after either ends;
+   safe hold, and for ``behaviour.resume_after_s`` after either ends: all three are decided by
+   :class:`~motion_cpu.actuation.safety.Safety`, which tells the coordinator of every change;
 2. ``search`` while a peer the behaviours need (sensing) is gone, until it returns or the
    operator puts a mode;
 3. the behaviour the mode pins (search, interaction, imitation); under ``auto``, the one the
@@ -22,6 +23,7 @@ from typing import Any, Mapping
 from common.config.behaviour import BehaviourConfig
 from common.messages import HandSample, HumanObservation
 from common.modes import BehaviourName, Mode
+from motion_cpu.actuation.safety import Safety
 from motion_cpu.behaviour.base import Behaviour, BehaviourContext, Suggestion
 
 log = logging.getLogger(__name__)
@@ -62,8 +64,12 @@ class Coordinator:
     """Owns mode, running behaviour, holds and the auto policy; thread-safe entry points."""
 
     def __init__(self, ctx: BehaviourContext, behaviours: Mapping[BehaviourName, Behaviour], mode: Mode | str,
-                 cfg: BehaviourConfig) -> None:
+                 cfg: BehaviourConfig, safety: Safety | None = None) -> None:
         self.ctx, self.cfg = ctx, cfg
+        #: The holds and the resume timer are the safety's; the coordinator only obeys them.
+        self._owns_safety = safety is None
+        self.safety = safety or Safety(resume_after_s=cfg.resume_after_s, safe_hold_quiet_s=cfg.safe_hold_quiet_s,
+                                       clock=ctx.clock)
         self.behaviours: dict[BehaviourName, Behaviour] = dict(behaviours)
         self.behaviours.setdefault(BehaviourName.IDLE, IdleBehaviour(ctx))
         missing = {BehaviourName.SEARCH, BehaviourName.INTERACTION, BehaviourName.IMITATION} - set(self.behaviours)
@@ -72,8 +78,6 @@ class Coordinator:
         self._lock = threading.RLock()
         self.mode = Mode(mode)
         self._auto = BehaviourName.SEARCH
-        self._holds: dict[str, str] = {}   # hold name -> reason (estop, safe_hold)
-        self._resume_at: float | None = None
         self._peers_missing: set[str] = set()  # only a loss counts: a stack may run without sensing
         #: A lost peer sends the robot to search until it returns or the operator puts a mode.
         self._fallback = False
@@ -82,6 +86,7 @@ class Coordinator:
         self.changes = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self.safety.subscribe(self._on_safety)
 
     # -- what runs -------------------------------------------------------------------------------
     @property
@@ -90,13 +95,9 @@ class Coordinator:
             return self._running.name
 
     def _desired(self, now_s: float) -> tuple[BehaviourName, str]:
-        if self._holds:
-            name, why = next(iter(self._holds.items()))
+        why = self.safety.gate(now_s)
+        if why is not None:
             return BehaviourName.IDLE, why
-        if self._resume_at is not None:
-            if now_s < self._resume_at:
-                return BehaviourName.IDLE, "holding before resuming"
-            self._resume_at = None
         if self._peers_missing and self._fallback:
             return BehaviourName.SEARCH, f"{', '.join(sorted(self._peers_missing))} not available"
         if self.mode is not Mode.AUTO:
@@ -129,20 +130,15 @@ class Coordinator:
             self.mode = Mode(mode)
             if self.mode is Mode.AUTO and previous is not Mode.AUTO:
                 self._auto = BehaviourName.SEARCH
-            self._resume_at = None  # a put restarts a behaviour at once after a release
+            self.safety.skip_resume()  # a put restarts a behaviour at once after a release
             self._fallback = False  # the operator knows best: a put overrides a lost peer's fallback
             self._settle(now, f"mode {self.mode.value} put by the operator")
             return previous, self._running.name
 
-    def set_hold(self, name: str, active: bool, reason: str = "") -> None:
-        """Start or end a hold (``estop``, ``safe_hold``); the robot resumes a while after the last ends."""
-        now = self.ctx.clock()
+    def _on_safety(self) -> None:
+        """The safety's one callback: a latch, a safe hold or a resume changed; idle or resume now."""
         with self._lock:
-            if active:
-                self._holds[name] = reason or name
-            elif self._holds.pop(name, None) is not None and not self._holds:
-                self._resume_at = now + self.cfg.resume_after_s
-            self._settle(now)
+            self._settle(self.ctx.clock())
 
     def peer(self, process: str, up: bool) -> None:
         """A peer's liveliness changed; losing sensing falls back to search, its return resumes."""
@@ -181,7 +177,7 @@ class Coordinator:
             suggestion = self._running.tick(now)
             if suggestion is None or self.mode is not Mode.AUTO:
                 return
-            if self._holds or self._resume_at is not None or (self._peers_missing and self._fallback):
+            if self.safety.gate(now) is not None or (self._peers_missing and self._fallback):
                 return
             self._auto = suggestion.behaviour
             self._switch(suggestion.behaviour, suggestion.reason, now, suggestion.payload)
@@ -208,12 +204,14 @@ class Coordinator:
             self._thread.join(timeout=2.0)
         with self._lock:
             self._running.exit(time.monotonic())
+        if self._owns_safety:
+            self.safety.close()
 
     def summary(self) -> dict[str, Any]:
         """For hubot/motion/state: what runs and why, the holds, and each behaviour's summary."""
         with self._lock:
             return {"mode": self.mode.value, "behaviour": self._running.name.value, "reason": self.reason,
-                    "holds": dict(self._holds), "auto": self._auto.value, "changes": self.changes,
+                    "holds": self.safety.holds(), "auto": self._auto.value, "changes": self.changes,
                     "peers_missing": sorted(self._peers_missing),
                     "channels": self.ctx.arbiter.owners(),
                     "behaviours": {name.value: b.summary() for name, b in self.behaviours.items()

@@ -3,8 +3,10 @@ the worker thread that learns from or answers each gesture while the Zenoh threa
 
 The running behaviour feeds hand samples with the job that handles a finished gesture (a
 trial under imitation, an answer under interaction). SSGA-2 takes tens of ms and playback
-seconds, so one gesture may wait while the robot is busy; a newer one replaces it (counted).
-``cancel()`` - a behaviour exits - drops what waits and stops what plays. A behaviour may also
+seconds, so one gesture may wait while the robot is busy; a newer one replaces it.
+``cancel()`` - a behaviour exits - drops what waits and stops what plays. A gesture that gets
+no reproduction or answer is never dropped silently: ``skip()`` emits ``gesture_skipped`` with
+why (replaced, its behaviour ended first, its playing stopped) and counts it. A behaviour may also
 give a look-ahead: it gets the gesture the segmenter expects once the hand comes to rest, on
 the worker thread while nothing else waits, and can start on it before the gesture ends.
 """
@@ -19,8 +21,8 @@ from typing import Callable
 from common.messages import HandSample
 from motion_cpu.actuation.player import Player
 from motion_cpu.behaviour.base import Emit
-from motion_cpu.behaviour.segmentation import Gesture, GestureSegmenter
 from motion_cpu.learning.learner import ImitationLearner
+from motion_cpu.learning.segmentation import Gesture, GestureSegmenter
 
 log = logging.getLogger(__name__)
 
@@ -86,23 +88,34 @@ class GestureWorker:
         except queue.Empty:
             stale = None
         if stale is not None and stale_what != _AHEAD:
-            self.skipped += 1
-            self._emit("gesture_skipped", reason="a newer gesture ended while the robot was busy",
-                       frames=[stale.first_frame, stale.last_frame])
+            self.skip(stale, "a newer gesture ended while the robot was busy")
         self._queued_at = time.perf_counter()
         try:
             self._queue.put_nowait((generation, what, gesture, job))
         except queue.Full:  # another thread queued one in between: this one is the newer
-            self.skipped += 1
+            self.skip(gesture, "another gesture was queued at the same moment")
+
+    def skip(self, gesture: Gesture, reason: str, **detail) -> None:
+        """Say that ``gesture`` gets no (complete) reproduction or answer, and why: a ``gesture_skipped`` event."""
+        self.skipped += 1
+        self._emit("gesture_skipped", reason=reason, frames=[gesture.first_frame, gesture.last_frame], **detail)
+
+    def waiting(self) -> bool:
+        """Whether a finished gesture waits for its job (a look-ahead does not count)."""
+        with self._queue.mutex:
+            return any(what != _AHEAD for _, what, _, _ in self._queue.queue)
 
     def cancel(self) -> None:
         """Drop the waiting gesture and the one in progress, stop playing, end the gesture being cut."""
         with self._lock:
             self._generation += 1
         try:
-            self._queue.get_nowait()
+            _, what, waiting, _ = self._queue.get_nowait()
         except queue.Empty:
             pass
+        else:
+            if what != _AHEAD:
+                self.skip(waiting, f"the behaviour ended before its {what} started")
         self.segmenter.flush()
         self.player.stop()
 
@@ -120,6 +133,8 @@ class GestureWorker:
                 continue
             alive = self._alive(generation)
             if not alive():
+                if what != _AHEAD:
+                    self.skip(gesture, f"the behaviour ended before its {what} started")
                 continue
             if what == _AHEAD:
                 try:

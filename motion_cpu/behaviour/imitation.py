@@ -3,7 +3,10 @@ SSGA-2 plans the arm trajectory from that node's best (eq. 6), the knowledge bas
 the arm reproduces it, timed like the person's.
 
 Entered from interaction with a novel gesture, it learns that gesture at once and then
-suggests interaction again; pinned by the operator, it learns every gesture it sees.
+suggests interaction again; pinned by the operator, it learns every gesture it sees. A gesture
+the person draws while a trial runs is the next trial: the hand-back waits until no gesture
+does, so under ``auto`` it is learned and reproduced before interaction resumes. A trial that is
+learned but not (fully) reproduced, because the behaviour ended first, says so (``gesture_skipped``).
 """
 from __future__ import annotations
 
@@ -15,12 +18,13 @@ import numpy as np
 from common.config.behaviour import BehaviourConfig
 from common.joints import ARM_JOINTS
 from common.modes import BehaviourName
-from motion_cpu.actuation.player import Clip
 from motion_cpu.behaviour.base import BehaviourContext, Suggestion
 from motion_cpu.behaviour.facing import FacingBehaviour
 from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.head_servo import HeadServo
-from motion_cpu.behaviour.segmentation import Gesture
+from motion_cpu.learning.segmentation import Gesture
+from motion_cpu.planning.clip import Clip
+from motion_cpu.planning.fit import fit_fields
 
 class ImitationBehaviour(FacingBehaviour):
     """Learns from each gesture and plays what it learned on the imitation arm."""
@@ -56,15 +60,27 @@ class ImitationBehaviour(FacingBehaviour):
                            "fitness": round(plan.fitness, 5), "mean_error_mm": round(plan.mean_error_m * 1000, 2),
                            "evaluations": plan.evaluations, "plan_ms": round(plan_ms, 1),
                            "configurations": int(len(plan.trajectory_rad)), "scale": round(result.scale, 3)}
+        # What the plan gave up to fit the arm at the person's tempo (size, time or nothing), and by how much.
+        self.last_trial.update(fit_fields(plan, result.arm, result.scale))
         self.ctx.emit("trial", **self.last_trial)
-        if alive():
-            clip = Clip.of(result.arm, plan.trajectory_rad, getattr(plan, "times_s", None), gesture.duration_s)
-            end_s = self.worker.player.play(self.owner, [(clip, 0.0)], self.ctx.clock())
-            if self.worker.wait_played(end_s, alive):
-                self.reproduced += 1
-                self.ctx.emit("reproduced", trial=result.trial_id, node=result.node,
-                               duration_s=round(clip.duration_s * self.worker.player.last_slowdown, 3),
-                               slowdown=round(self.worker.player.last_slowdown, 3))
+        learned = {"trial": result.trial_id, "node": result.node}
+        if not alive():
+            self.worker.skip(gesture, f"learned as trial {result.trial_id}, not reproduced: the imitation "
+                             "ended before it could play", **learned)
+            return
+        clip = Clip.of(result.arm, plan.trajectory_rad, getattr(plan, "times_s", None), gesture.duration_s)
+        end_s = self.worker.player.play(self.owner, [(clip, 0.0)], self.ctx.clock())
+        if not self.worker.wait_played(end_s, alive):
+            self.worker.skip(gesture, f"learned as trial {result.trial_id}, its reproduction stopped: the imitation "
+                             "ended while it played", **learned)
+            return
+        self.reproduced += 1
+        played = self.worker.player.last_clips
+        self.ctx.emit("reproduced", trial=result.trial_id, node=result.node,
+                      duration_s=round(played[0].duration_s if played else clip.duration_s, 3),
+                      slowdown=round(self.worker.player.last_slowdown, 3))
+        if self.worker.waiting():
+            return  # a gesture cut while this trial ran is the next trial; the hand-back follows the last one
         self.suggest(Suggestion(BehaviourName.INTERACTION, f"trial {result.trial_id} learned node {result.node}"))
 
     def summary(self) -> dict[str, Any]:

@@ -16,13 +16,14 @@ import numpy as np
 
 from common.config.behaviour import BehaviourConfig
 from common.modes import BehaviourName
-from motion_cpu.actuation.player import Clip
 from motion_cpu.behaviour.base import BehaviourContext, Suggestion
 from motion_cpu.behaviour.facing import FacingBehaviour
 from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.head_servo import HeadServo
 from motion_cpu.behaviour.reproduction import ReproductionPolicy
-from motion_cpu.behaviour.segmentation import Gesture
+from motion_cpu.learning.segmentation import Gesture
+from motion_cpu.planning.clip import Clip
+from motion_cpu.planning.timing import Timing, time_clip
 
 
 def at_tempo(times_s: np.ndarray | None, duration_s: float, tempo_range: float) -> np.ndarray | None:
@@ -31,6 +32,16 @@ def at_tempo(times_s: np.ndarray | None, duration_s: float, tempo_range: float) 
         return times_s
     stretch = float(np.clip(duration_s / times_s[-1], 1.0 / tempo_range, tempo_range))
     return np.asarray(times_s, dtype=float) * stretch
+
+
+def answer_timing(motion: Any, duration_s: float, tempo_range: float) -> Timing:
+    """A stored motion at the tempo of a gesture of ``duration_s``, timed against the joints' limits.
+
+    Cached by motion and tempo (``planning/timing.py``): the look-ahead times it while the hand
+    rests, so the answer at the gesture's end finds it done.
+    """
+    times_s = at_tempo(getattr(motion, "times_s", None), duration_s, tempo_range)
+    return time_clip(Clip.of(motion.arm, motion.trajectory_rad, times_s, duration_s))
 
 
 class InteractionBehaviour(FacingBehaviour):
@@ -60,8 +71,11 @@ class InteractionBehaviour(FacingBehaviour):
         return self._recognise_ahead
 
     def _recognise_ahead(self, gesture: Gesture) -> None:
-        """The worker's look-ahead: recognise the gesture the segmenter expects to end."""
-        self._ahead = (gesture, *self.worker.learner.answer(gesture))
+        """The worker's look-ahead: recognise the gesture the segmenter expects to end, and time its motion."""
+        match, motion = self.worker.learner.answer(gesture)
+        if motion is not None:
+            answer_timing(motion, gesture.duration_s, self.cfg.answer_tempo_range)  # now, while the hand rests
+        self._ahead = (gesture, match, motion)
 
     def _recognise(self, gesture: Gesture):
         """The SOM's match, the node's motion, and whether the look-ahead had them (it saw this very gesture)."""
@@ -84,18 +98,25 @@ class InteractionBehaviour(FacingBehaviour):
                                     f"novel gesture (nearest node {match.node}, quantisation error {qe})",
                                     payload=gesture))
             return
-        times_s = at_tempo(getattr(motion, "times_s", None), gesture.duration_s, self.cfg.answer_tempo_range)
-        clip = Clip.of(motion.arm, motion.trajectory_rad, times_s, gesture.duration_s)
+        # At this gesture's tempo, timed against the limits (by the look-ahead, as a rule); the other
+        # arm's clips are its mirror images, timed alike, so the player plays them as they are.
+        timing = answer_timing(motion, gesture.duration_s, self.cfg.answer_tempo_range)
+        clip = timing.clip
         answer, clips = self.policy.clips(self.policy.choose(match.node), match.node, clip)
         self.ctx.emit("recognised", node=match.node, quantisation_error=qe, arm=motion.arm, answer=answer)
         if not alive():
+            self.worker.skip(gesture, f"recognised as node {match.node}, not answered: the interaction ended first",
+                             node=match.node)
             return
         end_s = self.worker.player.play(self.owner, clips, self.ctx.clock())
         t2 = time.perf_counter()
         self.last_answer = {"node": match.node, "answer": answer,
                             "arms": [c.arm for c, _ in clips], "delays_s": [round(d * self.worker.player.last_slowdown, 3) for _, d in clips],
-                            "duration_s": round(clip.duration_s * self.worker.player.last_slowdown, 3),
+                            "duration_s": round(self._played_s(clip), 3),
                             "slowdown": round(self.worker.player.last_slowdown, 3),
+                            # What the answer gives up in time at the person's current tempo (its size was
+                            # fitted when it was learned): the arm's largest lag behind the person's clock.
+                            **self._timing_fields(timing),
                             "approach_s": round(self.worker.player.last_approach_s, 3),
                             # Where the time to the first command went: queue to worker, recognition (none
                             # left if the look-ahead recognised the gesture while the hand rested), clips.
@@ -104,9 +125,23 @@ class InteractionBehaviour(FacingBehaviour):
                                            "recognise": round((t1 - t0) * 1e3, 2), "recognised_ahead": ahead,
                                            "prepare": round((t2 - t1) * 1e3, 2)}}
         self.ctx.emit("answering", **self.last_answer)
-        if self.worker.wait_played(end_s, alive):
-            self.answered += 1
-            self.ctx.emit("answered", node=match.node, answer=answer)
+        if not self.worker.wait_played(end_s, alive):
+            self.worker.skip(gesture, f"recognised as node {match.node}, its answer stopped: the interaction ended "
+                             "while it played", node=match.node)
+            return
+        self.answered += 1
+        self.ctx.emit("answered", node=match.node, answer=answer)
+
+    def _played_s(self, clip: Clip) -> float:
+        """How long the answer's own motion (its first clip) plays, as the player timed it."""
+        played = getattr(self.worker.player, "last_clips", None)
+        return played[0].duration_s if played else clip.duration_s * self.worker.player.last_slowdown
+
+    def _timing_fields(self, answer: Timing) -> dict[str, Any]:
+        timing = [answer, *getattr(self.worker.player, "last_timing", [])]
+        late = max(t.lateness for t in timing)
+        return {"too_fast": round(max(t.too_fast for t in timing), 3), "lateness": round(late, 3),
+                "gave_up": "time" if late > self.worker.learner.cfg.ssga2.timing_tolerance else "nothing"}
 
     def summary(self) -> dict[str, Any]:
         return {"answered": self.answered, "unknown": self.unknown, "recognised_ahead": self.recognised_ahead,

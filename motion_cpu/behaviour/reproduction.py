@@ -14,7 +14,7 @@ from __future__ import annotations
 import random
 from typing import Callable
 
-from motion_cpu.actuation.player import Clip
+from motion_cpu.planning.clip import Clip
 
 ANSWERS = ("other_arm", "same_phase", "different_phase", "combination")
 POLICIES = ANSWERS + ("in_turn", "by_node", "random")

@@ -18,8 +18,8 @@ from motion_cpu.planning.fit import plan_within_limits
 from motion_cpu.learning.encoding import encode_gesture, encoding_length
 from motion_cpu.learning.fsnn import Fsnn
 from common.errors import KnowledgeBaseError
-from motion_cpu.learning.knowledge_base import KnowledgeBase, NodeMotion
-from motion_cpu.behaviour.segmentation import Gesture
+from motion_cpu.learning.knowledge_base import KnowledgeBase, NodeMotion, path_size_m, reproduction_score
+from motion_cpu.learning.segmentation import Gesture
 from motion_cpu.learning.som import Match, Som
 from motion_cpu.planning.targets import gesture_targets, image_path_to_targets
 
@@ -101,16 +101,20 @@ class ImitationLearner:
                               evaluations=self.cfg.ssga2.evaluations, population=self.cfg.ssga2.population,
                               start=start_rad, config=self.cfg.ssga2, times_s=times_s)
         if self.cfg.ssga2.fit_to_limits == "shrink" and times_s is not None:
-            plan, scale = plan_within_limits(targets, arm, plan_for, self.cfg.ssga2.min_scale)
+            plan, scale = plan_within_limits(targets, arm, plan_for, self.cfg.ssga2.min_scale,
+                                             tolerance=self.cfg.ssga2.timing_tolerance)
         else:
             plan, scale = plan_for(targets, None), 1.0
         if self.kb.array("encoding_version") is None:
             with self.kb.transaction():
                 self.kb.put_array("encoding_version", np.array([ENCODING_VERSION]))
+        # The node keeps its best reproduction by a size-free score (knowledge_base.reproduction_score):
+        # eq. 7 alone grows with the gesture's size, so smaller repetitions would always replace larger ones.
+        score = reproduction_score(plan.errors_m, plan.trajectory_rad, scale * path_size_m(targets), self.cfg.ssga2.eta)
         trial_id = self.kb.record_trial(node=match.node, is_new=match.is_new, arm=arm, trajectory_rad=plan.trajectory_rad,
                                         times_s=plan.times_s, fitness=plan.fitness, fitness_history=plan.history,
                                         som_weights=self.som.weights, som_hits=self.som.hits,
-                                        fsnn_weights=self.fsnn.weights)
+                                        fsnn_weights=self.fsnn.weights, score=score)
         self.trials += 1
         log.info("trial %d: node %d (%s), fitness %.4f, mean error %.1f mm, size %.2f", trial_id, match.node,
                  "new" if match.is_new else "known", plan.fitness, plan.mean_error_m * 1000, scale)

@@ -1,45 +1,121 @@
 """Plan a gesture the arm can play at the person's tempo: smaller where it is too fast at full size.
 
-A person's wave or up-and-down can ask more of a joint than its speed, acceleration or jerk
-limit allows (the clip's share of them, ``motion_cpu/actuation/clip.py``). Speed,
-acceleration and jerk all grow with the size of the motion at a given tempo, so the target
-path is shrunk about its centre by the ratio it exceeds the limits by and planned again, from
-the last plan (eq. 6's warm start). The shape and the timing are the person's; only the size
-gives way, down to ``ssga2.min_scale`` (``ssga2.fit_to_limits = "slow"`` keeps the size and
-leaves the player to slow the clip down instead).
+The player times every motion along its joint path against the joints' speed and acceleration
+limits (``timing.py``: TOPP-RA, tracking the person's clock, and the clip's jerk check), so a
+motion that asks too much is played late where it must, never beyond a limit. A person's wave or
+up-and-down at the size the mapping gives it (``targets.plane_map``) can be so fast that it would
+end far behind the person: speed and acceleration grow with the size of a motion at a given
+tempo, so the target path is shrunk about its centre and planned again, from the last plan
+(eq. 6's warm start), until the arm keeps within ``ssga2.timing_tolerance`` of the person's clock,
+down to ``ssga2.min_scale``. Size gives way first, then time (``ssga2.fit_to_limits = "slow"``
+keeps the size and gives way in time only). :class:`Fit` says what was given up, and by how much.
 """
 from __future__ import annotations
 
-from typing import Callable
+from dataclasses import dataclass, replace
+from typing import Any, Callable
 
 import numpy as np
 
-from motion_cpu.actuation.clip import Clip
+from motion_cpu.planning.clip import Clip
 from motion_cpu.planning.ssga2 import PlanResult
+from motion_cpu.planning.timing import time_motion
 
-#: Re-plans at most; each one shrinks by the ratio still exceeded (with a margin).
+#: Re-plans at most after the first plan.
 FIT_ROUNDS = 3
-FIT_MARGIN = 0.97
+#: The size estimate aims this far inside the tolerance, so the re-plan lands within it.
+FIT_MARGIN = 0.8
+#: Default lateness allowed before size gives way (``ssga2.timing_tolerance``).
+TIMING_TOLERANCE = 0.07
 
 Planner = Callable[[np.ndarray, np.ndarray | None], PlanResult]
 
 
+@dataclass(frozen=True)
+class Fit:
+    """What a plan gave up to fit the arm: size (``scale`` < 1), time (``lateness`` > 0), or nothing."""
+
+    scale: float            # planned size / mapped size
+    too_fast: float         # at the mapped size, how much slower the person's timing would have to play as a whole
+    lateness: float         # as played: the largest gap between the arm's and the person's clock / duration
+    duration_ratio: float   # as played: the motion's span / the demonstrated one
+    tolerance: float
+
+    @property
+    def gave_up(self) -> str:
+        """"nothing", "size", "time" or "size and time"."""
+        size, time = self.scale < 0.999, self.lateness > self.tolerance
+        return {(False, False): "nothing", (True, False): "size", (False, True): "time"}.get((size, time), "size and time")
+
+    def as_event(self) -> dict[str, Any]:
+        """The fields a trial's event carries."""
+        return {"scale": round(self.scale, 3), "too_fast": round(self.too_fast, 3), "lateness": round(self.lateness, 3),
+                "duration_ratio": round(self.duration_ratio, 3), "gave_up": self.gave_up}
+
+
 def limit_ratio(plan: PlanResult, arm: str) -> float:
-    """The most the plan's clip asks of any joint limit (speed, acceleration, jerk) against its share: <= 1 fits."""
+    """The most the plan's clip (linear between configurations, smoothed) asks of any joint limit against its share."""
     if plan.times_s is None:
         return 1.0
     return max(Clip(arm, plan.trajectory_rad, plan.times_s).limit_ratios())
 
 
-def plan_within_limits(targets: np.ndarray, arm: str, plan: Planner, min_scale: float) -> tuple[PlanResult, float]:
-    """``plan(targets, initial)`` at full size, then smaller until its clip fits the limits: (plan, scale)."""
+def report(plan: PlanResult, arm: str, scale: float = 1.0, tolerance: float = TIMING_TOLERANCE,
+           too_fast: float | None = None) -> Fit | None:
+    """How the player will time ``plan`` (None for an untimed plan)."""
+    if plan.times_s is None:
+        return None
+    timing = time_motion(arm, plan.trajectory_rad, plan.times_s)
+    return Fit(scale=float(scale), too_fast=float(timing.too_fast if too_fast is None else too_fast),
+               lateness=timing.lateness, duration_ratio=timing.duration_ratio, tolerance=tolerance)
+
+
+def fit_fields(plan: PlanResult, arm: str, scale: float = 1.0) -> dict[str, Any]:
+    """A trial event's fields on the fit: scale, too_fast, lateness, duration_ratio, gave_up, and the
+    hand's planned extent ``size_cm`` (the larger side of its box in the target plane)."""
+    from motion_cpu.planning import kinematics
+    fit = plan.fit if isinstance(plan.fit, Fit) else report(plan, arm, scale)
+    xyz = kinematics.forward(arm, plan.trajectory_rad)
+    out = {"size_cm": round(float(np.max(np.ptp(xyz[:, 1:], axis=0))) * 100.0, 1)}
+    return out | (fit.as_event() if fit is not None else {"scale": round(scale, 3), "gave_up": "untimed"})
+
+
+def _size_for(plan: PlanResult, arm: str, goal: float, smallest: float) -> float:
+    """The share of the plan's size (in joint space, about its mean pose) at which it keeps within ``goal`` lateness."""
+    q, times = plan.trajectory_rad, plan.times_s
+    mean = q.mean(axis=0)
+    low, high = smallest, 1.0
+    if time_motion(arm, mean + low * (q - mean), times).lateness > goal:
+        return low
+    for _ in range(6):
+        mid = (low + high) / 2.0
+        if time_motion(arm, mean + mid * (q - mean), times).lateness <= goal:
+            low = mid
+        else:
+            high = mid
+    return low
+
+
+def plan_within_limits(targets: np.ndarray, arm: str, plan: Planner, min_scale: float, *,
+                       tolerance: float = TIMING_TOLERANCE, keep_size: bool = False) -> tuple[PlanResult, float]:
+    """``plan(targets, initial)`` at full size, then smaller until the arm keeps the person's tempo: (plan, scale).
+
+    The returned plan carries its :class:`Fit` (``PlanResult.fit``).
+    """
     result = plan(targets, None)
+    if result.times_s is None:
+        return result, 1.0
     centre = targets.mean(axis=0)
     scale = 1.0
-    for _ in range(FIT_ROUNDS):
-        ratio = limit_ratio(result, arm)
-        if ratio <= 1.0 or scale <= min_scale:
+    fit = report(result, arm, scale, tolerance)
+    too_fast = fit.too_fast
+    for _ in range(0 if keep_size else FIT_ROUNDS):
+        if fit.lateness <= tolerance or scale <= min_scale + 1e-9:
             break
-        scale = max(min_scale, scale * FIT_MARGIN / ratio)
-        result = plan(centre + scale * (targets - centre), result.trajectory_rad)
-    return result, scale
+        share = _size_for(result, arm, FIT_MARGIN * tolerance, min_scale / scale)
+        mean = result.trajectory_rad.mean(axis=0)
+        warm = mean + share * (result.trajectory_rad - mean)
+        scale = max(min_scale, scale * share)
+        result = plan(centre + scale * (targets - centre), warm)
+        fit = report(result, arm, scale, tolerance, too_fast)
+    return replace(result, fit=fit), scale

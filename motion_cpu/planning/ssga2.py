@@ -38,6 +38,8 @@ class PlanResult:
     ga_fitness: float = float("nan")  # best fitness when the steady-state loop handed over
     #: (m,) seconds from the gesture's start at which configuration i is to be reached, or None.
     times_s: np.ndarray | None = None
+    #: What the plan gave up to fit the arm's limits (``motion_cpu.planning.fit.Fit``), when it was fitted.
+    fit: object | None = None
 
     @property
     def mean_error_m(self) -> float:

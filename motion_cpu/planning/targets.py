@@ -2,9 +2,12 @@
 
 The path is resampled to m points evenly spaced along its length and mapped into a vertical
 plane in front of the robot as a mirror image: what the camera sees at the image's left
-(the person's right) lands on the robot's left (+y); image up is +z.
+(the person's right) lands on the robot's left (+y); image up is +z. By default each gesture
+is centred in the arm's reachable region in that plane and sized against it (``plane_map``).
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,20 +46,65 @@ def image_path_to_targets(path_uv: np.ndarray, arm: str, m: int | None = None, *
                           config: Ssga2Config = Ssga2Config()) -> np.ndarray:
     """Targets (m, 3) in metres, base frame, for a hand path (n, 2) in image pixels (u right, v down)."""
     m = config.intermediate_points if m is None else m
-    return map_to_plane(resample(path_uv, m), arm, image_size=image_size, config=config)
+    return map_to_plane(resample(path_uv, m), arm, image_size=image_size, config=config, path_uv=path_uv)
+
+
+@dataclass(frozen=True)
+class PlaneMap:
+    """Image pixels -> the arm's target plane, as a mirror image: target = centre + scale * (-(u - u0), -(v - v0))."""
+
+    arm: str
+    scale_m_px: float
+    centre_px: tuple[float, float]   # (u0, v0): the image point that lands on centre_m
+    centre_m: np.ndarray             # (3,) in the base frame
+    #: The gesture was scaled down to fit the reachable region (``target_mapping = "reach"``).
+    fitted: bool = False
+
+    def __call__(self, pts: np.ndarray) -> np.ndarray:
+        """Image points (m, 2) in pixels -> targets (m, 3) in metres, base frame."""
+        pts = np.asarray(pts, dtype=float)
+        du = pts[:, 0] - self.centre_px[0]
+        dv = pts[:, 1] - self.centre_px[1]
+        # Mirror image: image left (u small) is the robot's left (+y); image up (v small) is +z.
+        c = self.centre_m
+        return np.stack([np.full(len(pts), c[0]), c[1] - du * self.scale_m_px, c[2] - dv * self.scale_m_px], axis=-1)
+
+
+def plane_map(path_uv: np.ndarray, arm: str, *, image_size: tuple[int, int] = (160, 120),
+              config: Ssga2Config = Ssga2Config()) -> PlaneMap:
+    """How a hand path (n, 2) in pixels maps into the arm's plane (``Ssga2Config.target_mapping``).
+
+    "reach": the path's box centre goes where the path, at ``reach_gain`` times the scale that fits
+    the whole image into the arm's reachable region (``reach_margin_m`` inside it), lies deepest in
+    the region; a path that would leave it is scaled down until it fits. "square": the image onto
+    a fixed square of half-size ``target_half_size_m`` around :func:`plane_center_m`.
+    """
+    width, height = image_size
+    centre = plane_center_m(arm, config)
+    if config.target_mapping == "square":
+        return PlaneMap(arm, 2.0 * config.target_half_size_m / max(width, height), (width / 2.0, height / 2.0), centre)
+    from motion_cpu.planning import reach
+    path = np.asarray(path_uv, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 2 or len(path) < 1 or not np.all(np.isfinite(path)):
+        raise TargetError(f"a hand path must be a finite array (n, 2), got shape {path.shape}")
+    region = reach.region(arm, config.target_plane_x_m)
+    y0, y1, z0, z1 = region.extent_m(config.reach_margin_m)
+    nominal = config.reach_gain * min((y1 - y0) / width, (z1 - z0) / height)
+    # The path as the robot draws it, in (y, z) per pixel: mirrored left-right, image up is +z.
+    shape = np.stack([-path[:, 0], -path[:, 1]], axis=-1)
+    placed = reach.fit(region, shape, nominal, config.reach_margin_m, centre[1:])
+    box_centre = (path.max(axis=0) + path.min(axis=0)) / 2.0
+    return PlaneMap(arm, placed.scale, (float(box_centre[0]), float(box_centre[1])),
+                    np.array([config.target_plane_x_m, placed.centre_m[0], placed.centre_m[1]]), placed.fitted)
 
 
 def map_to_plane(pts: np.ndarray, arm: str, *, image_size: tuple[int, int] = (160, 120),
-                 config: Ssga2Config = Ssga2Config()) -> np.ndarray:
-    """Image points (m, 2) in pixels -> targets (m, 3) in the arm's vertical plane, as a mirror image."""
-    m = len(pts)
-    width, height = image_size
-    scale_m_px = 2.0 * config.target_half_size_m / max(width, height)
-    center = plane_center_m(arm, config)
-    du = pts[:, 0] - width / 2.0
-    dv = pts[:, 1] - height / 2.0
-    # Mirror image: image left (u small) is the robot's left (+y); image up (v small) is +z.
-    return np.stack([np.full(m, center[0]), center[1] - du * scale_m_px, center[2] - dv * scale_m_px], axis=-1)
+                 config: Ssga2Config = Ssga2Config(), path_uv: np.ndarray | None = None) -> np.ndarray:
+    """Image points (m, 2) in pixels -> targets (m, 3) in the arm's vertical plane, as a mirror image.
+
+    The map is fitted to ``path_uv`` (the whole hand path the points come from) when given, else to the points.
+    """
+    return plane_map(pts if path_uv is None else path_uv, arm, image_size=image_size, config=config)(pts)
 
 
 def reachable_path(arm: str, m: int, rng: np.random.Generator, *, amplitude_rad: float = 0.35) -> tuple[np.ndarray, np.ndarray]:
@@ -164,4 +212,4 @@ def gesture_targets(path_uv: np.ndarray, timestamps_s: np.ndarray, arm: str, *,
                     config: Ssga2Config = Ssga2Config()) -> tuple[np.ndarray, np.ndarray]:
     """Targets (m, 3) in metres and their times (m,) in s for a demonstrated gesture (see gesture_points)."""
     pts, times_s = gesture_points(path_uv, timestamps_s, config)
-    return map_to_plane(pts, arm, image_size=image_size, config=config), times_s
+    return map_to_plane(pts, arm, image_size=image_size, config=config, path_uv=path_uv), times_s

@@ -95,12 +95,14 @@ def test_commanded_stream_stays_within_velocity_and_acceleration_limits(script, 
             coord.request_mode(Mode(event[5:]))
         elif event == "estop":
             estop = True
-            coord.set_hold("estop", True)
+            coord.safety.engage()
+            coord.tick()
         elif event == "release" and estop:
             estop = False
             limiter.reset(measured)  # the driver re-seeds at the measured pose: servos held there
             prev_p = prev_v = None
-            coord.set_hold("estop", False)
+            coord.safety.release()
+            coord.tick()
         elif event == "sensing_lost":
             coord.peer("sensing", False)
         elif event == "sensing_back":

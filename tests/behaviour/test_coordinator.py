@@ -9,6 +9,7 @@ from motion_cpu.actuation.arbiter import Channel
 from motion_cpu.behaviour.base import Suggestion
 from motion_cpu.behaviour.coordinator import Coordinator
 from tests.behaviour.fakes import FakeBehaviour, FakeClock, make_context
+from helpers import wait_for
 
 S, I, M, IDLE = BehaviourName.SEARCH, BehaviourName.INTERACTION, BehaviourName.IMITATION, BehaviourName.IDLE
 
@@ -24,7 +25,8 @@ def rig():
     }
     coord = Coordinator(ctx, behaviours, Mode.AUTO, BehaviourConfig(resume_after_s=1.0))
     coord.tick()
-    return coord, behaviours, clock, events, ctx
+    yield coord, behaviours, clock, events, ctx
+    coord.close()
 
 
 def changes(events):
@@ -77,11 +79,12 @@ def test_estop_holds_idle_and_resumes_only_after_the_delay(rig):
     coord, b, clock, events, ctx = rig
     coord.request_mode(Mode.INTERACTION)
     assert ctx.arbiter.owner(Channel.RIGHT_ARM) == "interaction"
-    coord.set_hold("estop", True, "e-stop engaged")
+    coord.safety.engage()
+    coord.tick()
     assert coord.behaviour is IDLE
     assert all(owner is None for owner in ctx.arbiter.owners().values())
     assert ctx.arbiter(clock())["head_pan"] == pytest.approx(0.3)  # free channels hold the measured pose
-    coord.set_hold("estop", False)
+    assert coord.safety.release() == (True, "released")
     clock.advance(0.5)
     coord.tick()
     assert coord.behaviour is IDLE  # the servos stay where they are for a while after release
@@ -92,15 +95,33 @@ def test_estop_holds_idle_and_resumes_only_after_the_delay(rig):
 
 def test_a_mode_put_during_the_resume_delay_restarts_at_once(rig):
     coord, b, clock, events, _ = rig
-    coord.set_hold("estop", True)
-    coord.set_hold("estop", False)
+    coord.safety.engage()
+    coord.safety.release()
+    coord.tick()
+    assert coord.behaviour is IDLE
     coord.request_mode(Mode.IMITATION)
     assert coord.behaviour is M
 
 
+def test_the_safety_alone_idles_the_coordinator_and_a_bus_latch_waits_before_resuming(rig):
+    # No tick here: the safety's one callback is what moves the coordinator (a latch from the bus included).
+    coord, b, clock, events, ctx = rig
+    coord.request_mode(Mode.INTERACTION)
+    coord.safety.engage("bus", "r_elbow reports an e-stop latched elsewhere")
+    wait_for(lambda: coord.behaviour is IDLE, 5, "the coordinator to idle on the safety's callback")
+    assert "latched elsewhere" in coord.summary()["holds"]["estop"]
+    assert coord.safety.release() == (True, "released")
+    clock.advance(0.5)
+    coord.tick()
+    assert coord.behaviour is IDLE  # behaviour.resume_after_s applies to a latch from the bus too
+    clock.advance(0.6)
+    coord.tick()
+    assert coord.behaviour is I
+
+
 def test_suggestions_are_ignored_while_held(rig):
     coord, b, clock, events, _ = rig
-    coord.set_hold("safe_hold", True, "foreign frames")
+    coord.safety.forged("forged_state", "forged_frames")
     b[S].suggest = Suggestion(I, "person centred")
     coord.tick()
     assert coord.behaviour is IDLE

@@ -12,16 +12,18 @@ from common.config import Config
 from common.messages import HandSample
 from common.modes import BehaviourName
 from motion_cpu.actuation.arbiter import Arbiter, Channel
-from motion_cpu.actuation.player import Clip, Player
+from motion_cpu.actuation.player import Player
 from motion_cpu.behaviour.base import BehaviourContext
 from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.imitation import ImitationBehaviour
 from motion_cpu.behaviour.interaction import InteractionBehaviour
 from motion_cpu.behaviour.reproduction import ReproductionPolicy
-from motion_cpu.behaviour.segmentation import Gesture, GestureSegmenter
 from motion_cpu.learning.knowledge_base import KnowledgeBase
 from motion_cpu.learning.learner import ImitationLearner
+from motion_cpu.learning.segmentation import Gesture, GestureSegmenter
+from motion_cpu.planning.clip import Clip
 from evaluation.synthetic_gestures import gesture_dataset
+from helpers import wait_for
 
 DURATION_S = 0.8
 
@@ -136,15 +138,17 @@ def test_known_gesture_is_answered_on_both_arms_with_the_phase_offset(rig):
 
 
 def test_an_answer_is_played_at_the_tempo_of_the_gesture_it_answers(rig):
-    # Learned from a square drawn in 1.6 s, answered to one drawn in 2.4 s: the answer takes 0.8 s
-    # longer than the trial did (both slow enough for the limits, so neither is slowed down).
+    # Learned from a square drawn in 2.4 s, answered to one drawn in 3.2 s: the answer takes 0.8 s
+    # longer than the trial did (the trial's size fitted to its tempo, the answer slower still).
     ctx, interaction, imitation, events, wait_event, arbiter = rig
-    trial = _learn_square(imitation, wait_event, duration_s=1.6)
+    trial = _learn_square(imitation, wait_event, duration_s=2.4)
     interaction.enter(time.monotonic())
-    interaction.worker.submit(gesture("square", 2, duration_s=2.4), "answer", interaction._answer)
+    interaction.worker.submit(gesture("square", 2, duration_s=3.2), "answer", interaction._answer)
     answering = wait_event("answering")
-    assert trial["slowdown"] == 1.0 and answering["slowdown"] == 1.0
-    assert answering["duration_s"] - trial["duration_s"] == pytest.approx(0.8, abs=0.03)
+    # Neither falls behind the person's clock by more than the tolerance (the trial's size was fitted).
+    assert answering["gave_up"] == "nothing" and answering["lateness"] <= 0.07, (trial, answering)
+    # The answer plays for the gesture's 3.2 s, late by at most the tolerance, plus the smoothing's lead.
+    assert 3.2 <= answering["duration_s"] <= 3.2 * 1.07 + 0.15 < trial["duration_s"] + 0.8 + 0.15
     wait_event("answered")
 
 
@@ -209,3 +213,68 @@ def test_clip_plays_its_timed_configurations_and_mirrors_onto_the_other_arm():
     assert other.arm == "left" and np.allclose(other.on_other_arm().trajectory_rad, traj)
     with pytest.raises(ValueError):
         Clip("right", traj, np.array([0.0, 0.5, 0.5]))
+
+
+def _later(g: Gesture, frames: int) -> Gesture:
+    """The same gesture cut ``frames`` later in the stream (its events name other frames)."""
+    return Gesture(path_uv=g.path_uv, timestamps_s=g.timestamps_s + frames / 30.0,
+                   first_frame=g.first_frame + frames, last_frame=g.last_frame + frames)
+
+
+def _tick_until_suggested(behaviour, timeout_s: float = 60.0):
+    """Tick as the coordinator does, the person in view, until the behaviour suggests what runs next."""
+    def suggested():
+        now = time.monotonic()
+        behaviour.presence.reset(now)  # the person stands there and draws
+        return behaviour.tick(now)
+    return wait_for(suggested, timeout_s, f"a suggestion from {behaviour.name.value}", step_s=0.02)
+
+
+def _accounted(events, frames) -> list[str]:
+    """What became of the gesture cut at ``frames``: reproduced, answered or skipped (with its reason)."""
+    out, job_running = [], False
+    for kind, d in events:
+        if kind == "gesture":
+            job_running = d["frames"] == frames
+        elif job_running and kind in ("reproduced", "answered"):
+            out.append(kind)
+        elif kind == "gesture_skipped" and d["frames"] == frames:
+            out.append(f"skipped: {d['reason']}")
+    return out
+
+
+def test_a_gesture_cut_while_a_trial_runs_is_reproduced_after_it_not_learned_silently(rig):
+    # Under auto the coordinator follows imitation's hand-back at once. A gesture the person drew
+    # while the first trial played waits for the worker; it must be reproduced after that trial
+    # (or skipped with a reason), never learned with its reproduction dropped by the hand-back.
+    ctx, interaction, imitation, events, wait_event, arbiter = rig
+    first, second = gesture("square", 1), _later(gesture("circle_cw", 0), 1000)
+    imitation.enter(time.monotonic(), first)
+    wait_event("trial")  # the first trial is committed and plays now
+    imitation.worker.submit(second, "trial", imitation._trial)  # what on_hand does when the segmenter cuts one
+    s = _tick_until_suggested(imitation)
+    assert s.behaviour is BehaviourName.INTERACTION
+    imitation.exit(time.monotonic())
+    interaction.enter(time.monotonic())
+    fate = wait_for(lambda: _accounted(events, [second.first_frame, second.last_frame]), 30.0,
+                    "the second gesture reproduced or skipped with a reason")
+    assert fate == ["reproduced"], fate
+    trials = [d["trial"] for k, d in events if k == "trial"]
+    reproduced = [d["trial"] for k, d in events if k == "reproduced"]
+    assert len(trials) == 2 and reproduced == trials  # each learned gesture was played, in order
+
+
+def test_a_gesture_waiting_when_its_behaviour_ends_is_skipped_with_the_reason(rig):
+    ctx, interaction, imitation, events, wait_event, arbiter = rig
+    waiting = _later(gesture("wave", 3), 500)
+    imitation.enter(time.monotonic())
+    imitation.worker.submit(gesture("square", 1), "trial", imitation._trial)
+    trial = wait_event("trial")
+    imitation.worker.submit(waiting, "trial", imitation._trial)
+    imitation.exit(time.monotonic())  # the person walked away: search takes over
+    skipped = [d for k, d in events if k == "gesture_skipped"]
+    assert any(d["frames"] == [waiting.first_frame, waiting.last_frame] and "ended" in d["reason"] for d in skipped), skipped
+    # The first trial was learned but its reproduction did not finish: that is said too, with the trial.
+    said = wait_for(lambda: [d for k, d in events if k == "gesture_skipped" and d.get("trial") == trial["trial"]],
+                    10.0, "a gesture_skipped event for the trial whose reproduction the exit stopped")
+    assert "reproduc" in said[0]["reason"] and "reproduced" not in [k for k, _ in events]

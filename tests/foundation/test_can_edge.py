@@ -184,7 +184,7 @@ def test_the_servo_bank_survives_a_flood_counts_every_frame_and_obeys_only_its_c
     assert grown < MEMORY_SLACK_B, f"memory grew {grown} B over the flood: {grown_where()}"
 
 
-def test_the_driver_survives_a_flood_counts_foreign_frames_and_holds_safe(open_bus, monkeypatch):
+def test_the_driver_survives_a_flood_counts_foreign_frames_and_latches_the_estop(open_bus, monkeypatch):
     # pytest keeps every log record of a test, arguments and all, for its report: on a loaded machine the
     # driver's rate-limited warnings over a longer flood held 75 KB there. That is the harness's memory,
     # not the driver's, so the motion loggers do not reach pytest's handler here (stderr still shows them).
@@ -227,11 +227,11 @@ def test_the_driver_survives_a_flood_counts_foreign_frames_and_holds_safe(open_b
         elapsed_s = time.monotonic() - t0
         report = (host.bank.bus_report(), driver.bus_report(),
                   [(k, d.get("joints"), d.get("gap_ms"), d.get("count")) for k, d in events if k != "foreign_frame"])
-        assert driver.safe_hold and driver.hold_reason in ("foreign_frames", "forged_frames")
-        # Forged releases and commands were refused; the servos never obeyed anyone but the driver.
-        assert not host.bank.estop and host.bank.session == driver.session, report
+        # Foreign commands on our IDs are an attack: the e-stop latched on every servo, and stays latched.
+        assert driver.estop and driver.estop_source == "attack", report
+        assert host.bank.estop and host.bank.session == driver.session, report
         assert host.bank.counters.sessions_adopted == 1, report
-        # In safe hold the stream keeps the measured pose: the elbow stays where the flood caught it.
+        # Latched, the servos hold: the elbow stays where the flood caught it.
         assert host.bank.nodes[elbow].target == pytest.approx(held_elbow, abs=0.01), report
         truth = host.bank.setpoints()[0]
 

@@ -17,7 +17,8 @@ from common.joints import ARM_JOINTS, BY_NAME
 from evaluation.fidelity import procrustes, resample_by_arc_length, view_of_robot
 from evaluation.playback import commanded
 from motion_cpu.actuation.limiter import JointLimiter
-from motion_cpu.actuation.player import Clip, Player
+from motion_cpu.actuation.player import Player
+from motion_cpu.planning.clip import Clip
 from motion_cpu.actuation.servo_driver import ServoDriver
 from motion_cpu.planning import kinematics
 

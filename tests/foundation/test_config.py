@@ -16,12 +16,12 @@ ANY_V4, ANY_V6 = str(ipaddress.IPv4Address(0)), str(ipaddress.IPv6Address(0))
 
 def test_layers_apply_in_order(tmp_path):
     f = tmp_path / "hubot.toml"
-    f.write_text('[can]\ninterface = "virtual"\nbitrate = 500000\n[sim]\ncamera_rate_hz = 15\n')
-    cfg = load_config(f, environ={"HUBOT_CAN__BITRATE": "250000", "HUBOT_SIM__CAMERA_WIDTH": "320"},
-                      overrides=["can.bitrate=125000"])
+    f.write_text('[can]\ninterface = "virtual"\nbridge_port = 54702\n[sim]\ncamera_rate_hz = 15\n')
+    cfg = load_config(f, environ={"HUBOT_CAN__BRIDGE_PORT": "54703", "HUBOT_SIM__CAMERA_WIDTH": "320"},
+                      overrides=["can.bridge_port=54704"])
     assert cfg.can.interface == "virtual"          # from the file
     assert cfg.sim.camera_width == 320             # from the environment
-    assert cfg.can.bitrate == 125000               # the command line wins over both
+    assert cfg.can.bridge_port == 54704            # the command line wins over both
     assert cfg.sim.camera_rate_hz == 15.0 and isinstance(cfg.sim.camera_rate_hz, float)
 
 
@@ -40,7 +40,8 @@ def test_environment_names_the_file(tmp_path):
     (f"can.bridge_host={ANY_V4}", ["[can]", "bridge_host", "wildcard"]),
     ("motion.mode=dance", ["[motion]", "mode", "dance", "imitation"]),
     ("nosuch.key=1", ["unknown section", "nosuch"]),
-    ("can.nosuch=1", ["unknown key", "nosuch", "bitrate"]),
+    ("can.nosuch=1", ["unknown key", "nosuch", "bridge_port"]),
+    ("can.bitrate=1000000", ["can.bitrate was removed", "deploy/networkd/80-hubot-can0.network"]),
     ("can.interface", ["section.key=value"]),
     ("demo.video_width=300", ["[demo]", "video_width", "300", "multiple of 16"]),
     ("demo.quick_gestures=[]", ["[demo]", "quick_gestures", "gesture names"]),
@@ -52,6 +53,15 @@ def test_bad_values_give_one_clear_line(override, words):
     assert "\n" not in msg
     for w in words:
         assert w in msg, (w, msg)
+
+
+def test_an_old_file_that_sets_a_removed_key_is_refused_with_why(tmp_path):
+    old = tmp_path / "old.toml"
+    old.write_text('[can]\ninterface = "virtual"\nbitrate = 1000000\n')
+    with pytest.raises(ConfigError) as info:
+        load_config(old, environ={})
+    msg = str(info.value)
+    assert "\n" not in msg and "can.bitrate was removed" in msg and str(old) in msg
 
 
 def test_bad_files_are_named(tmp_path):
@@ -84,10 +94,10 @@ def test_shipped_reference_is_the_defaults():
 
 
 def test_cli_rejects_a_bad_flag_with_one_line():
-    out = subprocess.run([sys.executable, "-m", "hubot.cli", "config", "check", "--set", "can.bitrate=0"],
+    out = subprocess.run([sys.executable, "-m", "hubot.cli", "config", "check", "--set", "can.bridge_port=0"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
-    assert "error: config [can] bitrate = 0" in out.stderr
+    assert "error: config [can] bridge_port = 0" in out.stderr
     assert "Traceback" not in out.stderr
 
 

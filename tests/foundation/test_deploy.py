@@ -15,6 +15,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from common.can import protocol as proto
 from common.config import load_config
 from helpers import REPO
 
@@ -97,8 +98,7 @@ def test_vcan_comes_up_at_boot_through_systemd_networkd():
     network = _ini(REPO / "deploy" / "networkd" / "80-hubot-vcan0.network")
     assert network["Match"]["Name"] == "vcan0" and network["Link"]["RequiredForOnline"] == "no"
     can0 = _ini(REPO / "deploy" / "networkd" / "80-hubot-can0.network")
-    cfg = load_config(REPO / "deploy" / "hubot.robot.toml", environ={})
-    assert can0["CAN"]["BitRate"] == f"{cfg.can.bitrate // 1_000_000}M"
+    assert can0["CAN"]["BitRate"] == f"{proto.BUS_BITRATE // 1_000_000}M"  # what the bus-load figures assume
 
 
 def test_robot_config_loads_and_targets_socketcan():

@@ -65,5 +65,5 @@ def test_dbc_has_command_state_and_heartbeat_for_every_node():
 def test_default_bus_load_is_under_40_percent():
     from common.config import load_config
     c = load_config(environ={}).can
-    load = proto.bus_load_fraction(len(proto.BUS_NODES), c.command_rate_hz, c.state_rate_hz, c.heartbeat_rate_hz, c.bitrate)
+    load = proto.bus_load_fraction(len(proto.BUS_NODES), c.command_rate_hz, c.state_rate_hz, c.heartbeat_rate_hz)
     assert load < 0.40, f"default CAN load {load:.0%} exceeds the 40% budget"

@@ -24,7 +24,7 @@ from sim.servo_bank import ServoBank
 
 
 class FakeServoHost:
-    """Runs a ServoBank on one bus like the sim does, with positions jumping straight to the set-points."""
+    """Runs a ServoBank on one bus like the sim does: each joint moves to its set-point at its speed limit."""
 
     def __init__(self, bus: can.BusABC, watchdog_s: float) -> None:
         self.bus, self.bank = bus, ServoBank(watchdog_s)
@@ -37,9 +37,14 @@ class FakeServoHost:
 
     def _loop(self):
         n = 0
+        last = time.monotonic()
         while not self._stop.wait(0.01):
-            self.bank.tick(time.monotonic(), self.positions)
-            self.positions = self.bank.setpoints()[0]
+            now = time.monotonic()
+            self.bank.tick(now, self.positions)
+            target, vmax = self.bank.setpoints()
+            step = vmax * (now - last)
+            self.positions = self.positions + np.clip(target - self.positions, -step, step)
+            last = now
             changed = self.bank.take_changed()
             frames = self.bank.state_frames(self.positions, np.zeros(len(JOINTS)), only=None if n % 2 == 0 else changed,
                                             wheel_velocities=self.bank.wheel_setpoints())
@@ -105,6 +110,32 @@ class TestServoChainVirtual:
         wait_for(lambda: all(j["alive"] for j in driver.joints_report(time.monotonic()).values()), 10, "every servo alive")
         driver.close()  # the stream stops; this side keeps listening through the host's frames
         wait_for(lambda: all(n.watchdog_hold for n in host.bank.nodes.values()), 5, "every servo to hold")
+
+    def test_a_forger_with_a_copied_session_moves_no_joint_and_the_estop_latches(self, chain, request):
+        driver, host, _ = chain
+        wait_for(lambda: driver.cycles > 3 and not any(n.watchdog_hold for n in host.bank.nodes.values()), 10,
+                 "commands flowing to every servo")
+        wait_for(lambda: abs(host.positions[JOINTS.index(BY_NAME["r_shoulder_pitch"])] - 2.0) < 1e-3, 10,
+                 "r_shoulder_pitch at its target")
+        start = host.positions.copy()
+        forger = self.open_pair(request)[0]
+        session = driver.session  # what a forger reads off any one of the driver's frames
+        pitch = BY_NAME["r_shoulder_pitch"]
+        moved = 0.0
+        try:
+            t0 = time.monotonic()
+            for k in range(200):  # 200 Hz for 1 s, towards the joint's lower limit
+                forger.send(proto.encode_command(pitch.node_id, pitch.lower_rad, pitch.max_velocity_rad_s, k,
+                                                 session=session))
+                moved = max(moved, float(np.max(np.abs(host.positions - start))))
+                time.sleep(max(0.0, t0 + (k + 1) * 0.005 - time.monotonic()))
+            wait_for(lambda: host.bank.estop, 5, "the servos to latch the e-stop")
+            moved = max(moved, float(np.max(np.abs(host.positions - start))))
+        finally:
+            forger.shutdown()
+        assert driver.estop and driver.estop_source == "attack"
+        assert moved <= 0.05, f"a joint moved {moved:.3f} rad under the forger"
+        assert not driver.release_estop()[0]  # the forger just spoke: the operator's release waits
 
     def test_estop_latches_and_releases(self, chain):
         driver, host, _ = chain

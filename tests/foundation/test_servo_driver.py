@@ -180,6 +180,31 @@ def test_a_pause_longer_than_the_watchdog_restarts_from_the_measured_pose(rig):
     assert any(k == "stream_paused" for k, _ in rig.events)
 
 
+@pytest.mark.parametrize("gap_factor", [1.2, 1.9])
+def test_a_gap_just_past_the_watchdog_is_a_pause_too(rig, gap_factor):
+    # Between the servo watchdog (60 ms) and twice that the servos held all the same: the stream must
+    # restart from where they are, not carry on from where it was.
+    rig.cycle(40)
+    before = rig.positions["r_elbow"]
+    rig.positions["r_elbow"] = before - 0.05  # where the elbow held
+    gap = gap_factor * CFG.watchdog_timeout_ms / 1000.0
+    rig.clock.t += gap - DT
+    rig.servo_frames()
+    rig.driver.step(rig.clock.t, gap)
+    first = commands(rig.sent(), ELBOW.node_id)[0]
+    assert any(k == "stream_paused" for k, _ in rig.events)
+    assert first.position_rad == pytest.approx(before - 0.05, abs=2e-4)
+
+
+def test_a_heartbeat_counter_that_breaks_again_and_again_is_a_second_source_and_a_safe_hold(rig):
+    rig.cycle(10)
+    for k in range(bw.SEQUENCE_BREAKS_FORGED + 1):  # states stay clean: only the heartbeats have two sources
+        rig.driver.handle(proto.encode_heartbeat(ELBOW.node_id, proto.HB_OPERATIONAL, 200 + 7 * k), rig.clock.t)
+        rig.cycle(1)
+    assert rig.driver.safe_hold and rig.driver.hold_reason == "forged_frames"
+    assert any(k == "forged_state" and "heartbeat" in d["reason"] for k, d in rig.events)
+
+
 def test_a_servo_that_held_on_its_watchdog_restarts_from_where_it_is(rig):
     rig.cycle(10)
     held_at = rig.positions["r_elbow"]
@@ -198,23 +223,49 @@ def test_nan_from_the_source_keeps_the_last_good_target(rig):
     assert rig.driver.rejected_targets == 40
 
 
-def test_a_foreign_command_means_a_safe_hold_and_one_event_per_second(rig):
+def test_a_foreign_command_latches_the_estop_and_only_the_operator_releases_it_once_the_bus_is_quiet(rig):
     rig.cycle(30)
-    for k in range(50):
+    for k in range(50):  # a forger that copied the session from one observed frame
         rig.driver.handle(proto.encode_command(ELBOW.node_id, 3.0, 1.0, k, session=rig.driver.session), rig.clock.t)
-    assert rig.driver.foreign_frames["JointCommand"] == 50 and rig.driver.safe_hold
+    assert rig.driver.foreign_frames["JointCommand"] == 50
+    assert rig.driver.estop and rig.driver.estop_source == "attack"
+    engages = [f for f in rig.sent() if isinstance(f, proto.EStopFrame) and f.engage]
+    assert engages and engages[0].session == rig.driver.session  # the latch went out on the bus at once
     foreign = [d for k, d in rig.events if k == "foreign_frame"]
     assert len(foreign) == 1 and foreign[0]["count"] == 1
     held_at = rig.positions["r_elbow"]
     assert 0.05 < held_at < 0.95  # still on its way to 1.0
-    frames = commands(rig.cycle(20), ELBOW.node_id)
-    assert all(f.position_rad == pytest.approx(held_at, abs=2e-4) for f in frames)  # holds, does not move on
-    rig.clock.t += 1.0
+    assert commands(rig.cycle(20)) == []  # latched: no command to any servo
+    done, why = rig.driver.release_estop()
+    assert not done and "foreign frames" in why and rig.driver.estop  # the attacker spoke just now
+    rig.clock.t += rig.driver.safety.safe_hold_quiet_s + 0.1
     rig.cycle(1)
     foreign = [d for k, d in rig.events if k == "foreign_frame"]
     assert len(foreign) == 2 and foreign[1]["count"] == 49 and foreign[1]["total"] == 50
-    rig.driver.clear_safe_hold()
+    assert rig.driver.release_estop() == (True, "released")
+    first = commands(rig.cycle(1), ELBOW.node_id)[0]
+    assert first.position_rad == pytest.approx(held_at, abs=ELBOW.max_velocity_rad_s * DT + 2e-4)  # no jump
     assert commands(rig.cycle(30), ELBOW.node_id)[-1].position_rad > held_at + 0.1  # follows the source again
+
+
+def test_a_forger_who_keeps_sending_keeps_the_estop_latched(rig):
+    rig.cycle(10)
+    rig.driver.handle(proto.encode_command(ELBOW.node_id, 3.0, 1.0, 0, session=rig.driver.session), rig.clock.t)
+    rig.clock.t += rig.driver.safety.safe_hold_quiet_s + 0.1
+    assert rig.driver.release_estop()[0]
+    rig.cycle(2)
+    # A forged release with the copied session is itself an attack: the latch comes back at once.
+    rig.driver.handle(proto.encode_estop(False, 7, session=rig.driver.session), rig.clock.t)
+    assert rig.driver.estop and rig.driver.estop_source == "attack"
+    assert any(isinstance(f, proto.EStopFrame) and f.engage for f in rig.sent())
+    assert commands(rig.cycle(5)) == []
+
+
+def test_another_nodes_estop_engage_is_mirrored_not_taken_for_an_attack(rig):
+    rig.cycle(5)
+    rig.driver.handle(proto.encode_estop(True, 1, session=0x1234), rig.clock.t)
+    assert rig.driver.estop and rig.driver.estop_source == "bus"
+    assert rig.driver.release_estop() == (True, "released")  # no attacker: the operator may release at once
 
 
 def test_forged_states_never_become_the_measured_pose(rig):

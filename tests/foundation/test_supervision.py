@@ -115,6 +115,26 @@ def test_a_hung_child_is_killed_and_restarted(tmp_path):
         w.close()
 
 
+def test_a_three_second_stall_is_a_pause_not_a_hang_with_the_default_settings(tmp_path):
+    sup = _supervisor(tmp_path, ["a"])  # supervise.watchdog_s as shipped (and as the units' WatchdogSec)
+    w = Watching(sup)
+    try:
+        (a,) = sup.children
+        wait_for(lambda: a.state == "running" and a.notify.beats > 0, 20, "the child's first heartbeat")
+        pid = a.pid
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            stopped = threading.Event()
+            stopped.wait(3.0)  # the fault itself: three seconds without the CPU
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        beats = a.notify.beats
+        wait_for(lambda: a.notify.beats > beats, 20, "a heartbeat after the stall")
+        assert a.pid == pid and not w.said("hung"), "\n".join(w.lines)
+    finally:
+        w.close()
+
+
 def test_exit_2_and_the_start_limit_stop_the_stack(tmp_path):
     sup = _supervisor(tmp_path, ["a", "b"], restart_delay_s=0.1, start_limit_burst=1)
     w = Watching(sup)

@@ -16,6 +16,8 @@ from common.errors import ConfigError
     (SomConfig, {"nodes": 0}, "nodes"),
     (SomConfig, {"nodes": 2.5}, "nodes"),
     (SomConfig, {"knowledge_file": "../x.db"}, "knowledge_file"),
+    (SomConfig, {"knowledge_import_max_mb": 0}, "knowledge_import_max_mb"),
+    (SomConfig, {"knowledge_import_max_mb": "64"}, "knowledge_import_max_mb"),
     (SomConfig, {"novelty_threshold": -1.0}, "novelty_threshold"),
     (Ssga2Config, {"mutation_min_rad": 0.5, "mutation_max_rad": 0.1}, "mutation_max_rad"),
     (Ssga2Config, {"eta": float("nan")}, "eta"),

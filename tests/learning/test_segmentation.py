@@ -3,7 +3,7 @@ import numpy as np
 
 from common.config.learning import SegmentationConfig
 from common.messages import HandSample
-from motion_cpu.behaviour.segmentation import GestureSegmenter
+from motion_cpu.learning.segmentation import GestureSegmenter
 from evaluation.synthetic_gestures import gesture_dataset
 
 RATE_HZ = 30.0

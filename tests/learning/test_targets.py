@@ -18,16 +18,48 @@ def test_resample_is_even_by_arc_length():
 
 @pytest.mark.parametrize("arm", ["right", "left"])
 def test_mirror_mapping(arm):
-    cfg = Ssga2Config()
+    cfg = Ssga2Config(target_mapping="square")  # the fixed square of earlier versions
     centre = plane_center_m(arm, cfg)
     # Image centre -> plane centre; image left (u small) -> robot's left (+y); image top -> up.
-    t = image_path_to_targets(np.array([[160.0, 60.0], [80.0, 60.0], [0.0, 60.0]]), arm, 3)
+    t = image_path_to_targets(np.array([[160.0, 60.0], [80.0, 60.0], [0.0, 60.0]]), arm, 3, config=cfg)
     assert np.allclose(t[1], centre)
     assert np.allclose(t[:, 0], cfg.target_plane_x_m) and np.allclose(t[:, 2], centre[2])
     # The image's larger side spans the region; image left is the robot's +y.
     assert np.allclose(t[:, 1] - centre[1], [-cfg.target_half_size_m, 0.0, cfg.target_half_size_m])
-    t = image_path_to_targets(np.array([[80.0, 0.0], [80.0, 120.0]]), arm, 2)
+    t = image_path_to_targets(np.array([[80.0, 0.0], [80.0, 120.0]]), arm, 2, config=cfg)
     assert np.allclose(t[:, 2] - centre[2], [0.09, -0.09])  # 60 px of 160 px -> 0.75 x half size, up first
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+def test_reach_mapping_sizes_gestures_against_the_arm(arm):
+    # The default mapping: a gesture centred in the arm's reachable region, sized against it.
+    from motion_cpu.planning import reach
+
+    cfg = Ssga2Config()
+    region = reach.region(arm, cfg.target_plane_x_m)
+    y0, y1, z0, z1 = region.extent_m()
+    assert 0.45 < y1 - y0 < 0.65 and 0.5 < z1 - z0 < 0.7  # the hand reaches about 55 x 63 cm
+    # A circle across a third of the image's width, drawn off-centre in the image.
+    th = np.linspace(0.0, 2.0 * np.pi, 60)
+    circle = np.stack([40.0 + 160.0 / 6.0 * np.cos(th), 40.0 + 160.0 / 6.0 * np.sin(th)], axis=-1)
+    t = image_path_to_targets(circle, arm, 60, config=cfg)
+    assert t[:, 1].max() - t[:, 1].min() >= 0.20 and t[:, 2].max() - t[:, 2].min() >= 0.20
+    assert np.all(region.inside(t[:, 1], t[:, 2], cfg.reach_margin_m))
+    # Still a mirror image: the image's leftmost point is the robot's leftmost (+y), the top is up.
+    pts = resample(circle, 60)
+    assert np.allclose(t[:, 1] - t[:, 1].mean(), -(pts[:, 0] - pts[:, 0].mean()) * np.ptp(t[:, 1]) / np.ptp(pts[:, 0]))
+    assert np.allclose(t[:, 2] - t[:, 2].mean(), -(pts[:, 1] - pts[:, 1].mean()) * np.ptp(t[:, 2]) / np.ptp(pts[:, 1]))
+    # A path around the whole image is scaled down into the region, and uses most of it.
+    border = np.array([[0, 0], [160, 0], [160, 120], [0, 120], [0, 0]], float)
+    t = image_path_to_targets(border, arm, 80, config=cfg)
+    assert np.all(region.inside(t[:, 1], t[:, 2], cfg.reach_margin_m))
+    m0, m1, n0, n1 = region.extent_m(cfg.reach_margin_m)
+    assert max((t[:, 1].max() - t[:, 1].min()) / (m1 - m0), (t[:, 2].max() - t[:, 2].min()) / (n1 - n0)) > 0.8
+    # Twice the reach gain, twice the size where it fits.
+    small = circle * 0.3 + 50.0
+    a = image_path_to_targets(small, arm, 60, config=cfg)
+    b = image_path_to_targets(small, arm, 60, config=Ssga2Config(reach_gain=2 * cfg.reach_gain))
+    assert np.ptp(b[:, 1]) == pytest.approx(2.0 * np.ptp(a[:, 1]), rel=1e-6)
 
 
 @pytest.mark.parametrize("arm", ["right", "left"])

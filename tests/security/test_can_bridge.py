@@ -7,11 +7,13 @@ import socket
 import stat
 import subprocess
 import sys
+import threading
+import time
 
 import can
 import pytest
 
-from common.can.bridge import Bridge
+from common.can.bridge import REQUEST_DEADLINE_S, Bridge
 from common.can.bus import open_bus
 from common.can.remote import ensure_token, read_token
 from common.config import load_config
@@ -53,6 +55,41 @@ def _upgrade(port: int, *, token: str | None = None, origin: str | None = None) 
     with socket.create_connection(("127.0.0.1", port), timeout=5) as s:
         s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
         return s.recv(4096).split(b"\r\n", 1)[0]
+
+
+def test_a_client_that_drips_its_request_is_dropped_at_the_deadline(bridge):
+    # One header line every 1.5 s never lets the socket's per-read timeout fire; the deadline for the
+    # whole request does. Many such clients would otherwise hold a thread each, for ever.
+    b, cfg = bridge
+    clients = [socket.create_connection(("127.0.0.1", cfg.bridge_port), timeout=5) for _ in range(10)]
+    try:
+        for s in clients:
+            s.sendall(b"GET / HTTP/1.1\r\n")
+        closed: set[int] = set()
+        deadline_s = REQUEST_DEADLINE_S * 3
+        ends = threading.Event()
+        start = time.monotonic()
+        while len(closed) < len(clients) and time.monotonic() - start < deadline_s:
+            for i, s in enumerate(clients):
+                if i in closed:
+                    continue
+                try:
+                    s.sendall(b"X-Drip: 1\r\n")
+                    s.setblocking(False)
+                    try:
+                        if s.recv(4096) == b"":
+                            closed.add(i)
+                    except BlockingIOError:
+                        pass
+                    finally:
+                        s.setblocking(True)
+                except OSError:  # reset by the bridge
+                    closed.add(i)
+            ends.wait(1.5)
+        assert len(closed) == len(clients), f"{len(clients) - len(closed)} dripping clients still open after {deadline_s} s"
+    finally:
+        for s in clients:
+            s.close()
 
 
 def test_the_token_file_is_made_private_and_kept(bridge):

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from common.joints import ARM_JOINTS, BY_NAME
+from motion_cpu.planning.kinematics import mirror_to_other_arm
 
 #: Width of the smoothing kernel (s): two moving averages of half this width.
 CLIP_SMOOTHING_S = 0.15
@@ -46,6 +47,8 @@ class Clip:
     trajectory_rad: np.ndarray
     times_s: np.ndarray
     smoothing_s: float = CLIP_SMOOTHING_S
+    #: Already timed against the joints' limits (``planning/timing.py``): the player plays it as it is.
+    timed: bool = field(default=False, compare=False)
     _table: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -142,10 +145,10 @@ class Clip:
 
     def slowed(self, factor: float) -> "Clip":
         """The same clip played ``factor`` times slower."""
-        return self if factor == 1.0 else Clip(self.arm, self.trajectory_rad, self.times_s * factor, self.smoothing_s)
+        return self if factor == 1.0 else Clip(self.arm, self.trajectory_rad, self.times_s * factor, self.smoothing_s,
+                                               self.timed)
 
     def on_other_arm(self) -> "Clip":
         """The same motion mirrored through the body's sagittal plane onto the other arm."""
-        from motion_cpu.planning.kinematics import mirror_to_other_arm
         other = "left" if self.arm == "right" else "right"
-        return Clip(other, mirror_to_other_arm(self.trajectory_rad), self.times_s, self.smoothing_s)
+        return Clip(other, mirror_to_other_arm(self.trajectory_rad), self.times_s, self.smoothing_s, self.timed)
