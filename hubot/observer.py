@@ -135,6 +135,9 @@ class Observer:
             v.planning = "recognising and planning" if d.get("behaviour") in ("imitation", "trial") else "recognising"
             return (f"the person drew {self._shown or 'a gesture'!s} (sim's truth), {d.get('duration_s', '?')} s: "
                     f"the robot saw it")
+        if kind == "trial" and d.get("source") == "refine":  # a known gesture's background trial, after its answer
+            return (f"refined node {d.get('node')} in the background (SSGA-2 from its best, eq. 6): fitness "
+                    f"{d.get('fitness')} ({d.get('mean_error_mm')} mm) in {d.get('plan_ms')} ms")
         if kind == "trial":
             node, new = d.get("node"), bool(d.get("new"))
             known = "new" if new else ("known from an earlier session" if node in v.known_before else "known")

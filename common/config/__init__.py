@@ -76,6 +76,9 @@ MOVED_KEYS: dict[tuple[str, str], str] = {
 REMOVED_KEYS: dict[tuple[str, str], str] = {
     ("can", "bitrate"): "the bus's bit rate is set where the interface comes up (BitRate= in "
                         "deploy/networkd/80-hubot-can0.network), never by a process; delete the key",
+    **{("som", key): "the SOM learns online only, with no batch training and no neighbourhood (measured: a "
+                     "neighbourhood orders nothing and merges classes; docs/learning.md, SOM); delete the key"
+       for key in ("epochs", "learning_rate", "learning_rate_end", "radius", "radius_end")},
 }
 
 

@@ -33,6 +33,9 @@ class BehaviourConfig:
     #: stretched by (this gesture's duration / the learned one's), within 1/x .. x of the learned
     #: tempo (1.0 = always at the learned tempo). Faster than the limits allow, the player slows it.
     answer_tempo_range: float = 1.5
+    #: A known gesture answered in interaction is also a learning trial, in the background after its
+    #: answer has played: its SOM node is refined and SSGA-2 starts from the node's best (eq. 6).
+    refine_known: bool = True
 
     def __post_init__(self) -> None:
         s = "behaviour"
@@ -44,3 +47,4 @@ class BehaviourConfig:
         f.number(s, "phase_offset_fraction", self.phase_offset_fraction, lo=0.0, hi=1.0)
         f.number(s, "seed", self.seed, lo=0, integer=True)
         f.number(s, "answer_tempo_range", self.answer_tempo_range, lo=1.0, hi=10.0)
+        f.bool_(s, "refine_known", self.refine_known)

@@ -63,10 +63,12 @@ class FsnnConfig:
     gamma_ref: float = 0.5
     #: Refractory drop R after a spike, eq. (1).
     refractory_r: float = 0.5
-    #: Discount rate gamma^wgt of the Hebbian rule, eq. (4).
-    gamma_wgt: float = 0.9
-    #: Learning rate xi^wgt of the Hebbian rule, eq. (4).
-    xi_wgt: float = 0.5
+    #: Discount rate gamma^wgt of the Hebbian rule, eq. (4), per step. 0.99 keeps a gesture's
+    #: length in memory (0.99^96 ~ 0.38 over its 96 resampled steps; 0.9 forgot within ~10 steps).
+    gamma_wgt: float = 0.99
+    #: Learning rate xi^wgt of the Hebbian rule, eq. (4); 0 switches eq. 4 off (the weights stay 0).
+    #: Measured: the weights add nothing to recognition at any rate (bench/bench_ablation_eq4.py).
+    xi_wgt: float = 0.1
     #: Each gesture is centred and scaled so its larger half-extent is this fraction of the image.
     normalise_extent: float = 0.4
     #: The hand path is smoothed by a centred moving average over this many frames (1 = not smoothed).
@@ -94,7 +96,7 @@ class FsnnConfig:
             if value >= 1.0:
                 f.fail(s, key, value, "must be < 1.0 and > 0.0")
         f.number(s, "refractory_r", self.refractory_r, lo=0.0, lo_open=True)
-        f.number(s, "xi_wgt", self.xi_wgt, lo=0.0, lo_open=True)
+        f.number(s, "xi_wgt", self.xi_wgt, lo=0.0)
         f.number(s, "flow_weight", self.flow_weight, lo=0.0)
         f.number(s, "normalise_extent", self.normalise_extent, lo=0.0, lo_open=True, hi=0.5)
         f.number(s, "smooth_frames", self.smooth_frames, lo=1, hi=100, integer=True)
@@ -112,14 +114,6 @@ class SomConfig:
     #: Map nodes, one per gesture class (the paper: 10). A class met when every node is taken
     #: overwrites the least used node, so this must exceed the gestures the robot will meet.
     nodes: int = 32
-    #: Training passes over the gestures when (re)training in a batch.
-    epochs: int = 60
-    #: Learning rate at the start of training; it decays linearly to ``learning_rate_end``.
-    learning_rate: float = 0.5
-    learning_rate_end: float = 0.02
-    #: Neighbourhood radius (in node index steps on the 1-D ring) at the start; shrinks to ``radius_end``.
-    radius: float = 3.0
-    radius_end: float = 0.3
     #: Learning rate of one online update after a trial, at least: a node's n-th gesture moves it
     #: by 1/n while that is larger, so a node is the mean of its first repetitions.
     online_rate: float = 0.2
@@ -143,11 +137,7 @@ class SomConfig:
         s = "som"
         f.number(s, "knowledge_import_max_mb", self.knowledge_import_max_mb, lo=0.0, lo_open=True, hi=100000.0)
         f.number(s, "nodes", self.nodes, lo=1, hi=1000, integer=True)
-        f.number(s, "epochs", self.epochs, lo=1, hi=100000, integer=True)
-        for key in ("learning_rate", "learning_rate_end", "online_rate"):
-            f.number(s, key, getattr(self, key), lo=0.0, lo_open=True, hi=1.0)
-        f.number(s, "radius", self.radius, lo=0.0)
-        f.number(s, "radius_end", self.radius_end, lo=0.0)
+        f.number(s, "online_rate", self.online_rate, lo=0.0, lo_open=True, hi=1.0)
         f.number(s, "novelty_threshold", self.novelty_threshold, lo=0.0, lo_open=True, hi=2.0)
         f.number(s, "answer_threshold", self.answer_threshold, lo=self.novelty_threshold, hi=2.0)
         f.text(s, "knowledge_file", self.knowledge_file)
@@ -184,8 +174,17 @@ class Ssga2Config:
     mutation_min_rad: float = 0.005
     mutation_max_rad: float = 0.3
     #: Share of the evaluation budget spent by the GA (initial population + steady-state loop)
-    #: before the local search takes over; the initial population is at most half of it.
-    ga_share: float = 0.2
+    #: before the local search takes over; the initial population is at most half of it. 0.1:
+    #: at equal evaluations the evolution beat local search from random starts on no family of
+    #: targets (``bench/bench_ablation_ga.py``), and 0.1 plans as well as 0.2 in ~15-25 % less time.
+    ga_share: float = 0.1
+    #: Share of the initial draws taken uniformly within the joint limits instead of around
+    #: theta^INIT (eq. 6) and kept out of the evolution: a pool of local-search starts in the other
+    #: elbow and yaw branches (``bench/bench_ablation_ga.py``: without it, paths far from the neutral
+    #: pose ended up to 145 mm off; with it, on their targets). 0: the paper's eq. 6 alone.
+    init_uniform_share: float = 0.5
+    #: Of the ``local_starts``, this many come from that pool (at most local_starts - 1; 0: no pool).
+    uniform_starts: int = 2
     #: Offspring evaluated per numpy batch.
     batch: int = 50
     #: Individuals (the best distinct ones) the local search starts from, all in one batch; the
@@ -196,6 +195,9 @@ class Ssga2Config:
     #: Rounds of local search, each from the next ``local_starts`` distinct individuals (the best
     #: result wins), before the search may stop with every configuration on its target.
     local_rounds: int = 1
+    #: At most this many rounds in all: a path partly out of reach never has every configuration on
+    #: its target, and further rounds from ever poorer starts used the whole budget for nothing.
+    max_local_rounds: int = 3
     #: Target plane: x (m, forward of the base origin) of the vertical plane the hand path maps into.
     target_plane_x_m: float = 0.22
     #: Height (m) of the centre of the mapped path, and its lateral offset from the shoulder (m, outward).
@@ -249,6 +251,11 @@ class Ssga2Config:
         f.number(s, "local_starts", self.local_starts, lo=1, hi=1000, integer=True)
         f.number(s, "local_iterations", self.local_iterations, lo=0, hi=100000, integer=True)
         f.number(s, "local_rounds", self.local_rounds, lo=1, hi=1000, integer=True)
+        f.number(s, "max_local_rounds", self.max_local_rounds, lo=1, hi=1000, integer=True)
+        if self.max_local_rounds < self.local_rounds:
+            f.fail(s, "max_local_rounds", self.max_local_rounds, f"must be >= local_rounds ({self.local_rounds})")
+        f.number(s, "init_uniform_share", self.init_uniform_share, lo=0.0, hi=1.0)
+        f.number(s, "uniform_starts", self.uniform_starts, lo=0, hi=1000, integer=True)
         f.number(s, "target_plane_x_m", self.target_plane_x_m, lo=0.0, lo_open=True, hi=0.38)
         f.number(s, "target_center_z_m", self.target_center_z_m, lo=0.0, hi=2.0)
         f.number(s, "target_center_out_m", self.target_center_out_m, lo=-0.3, hi=0.38)

@@ -174,10 +174,20 @@ def build_report(mcap_path: str | Path, out_dir: str | Path, cfg: Config, *, kno
         name = f"fig9_{len(shown)}_{(e.name or 'gesture').replace('/', '_')}.png"
         figs.append({"id": f"fig9_{len(shown)}", "file": figures.fig9_10(s, e, out / name, fid, note),
                      "caption": f"Figs. 9-10: {e.name}: the person's hand path beside the robot hand's path"})
-    names = {e.detail.get("trial"): e.name for e in s.episodes if e.result == "trial"}
+    trial_events = s.trial_events()  # imitation's trials and interaction's background refinements
+    names = {d.get("trial"): name for _, d, name in trial_events}
     trials = _kb_trials(cfg, {t for t in names if t is not None})
     figs.append({"id": "fig11", "file": figures.fig11(trials, names, out / "fig11.png"),
-                 "caption": "Fig. 11: SSGA-2's best fitness over evaluations for each trial of this session"})
+                 "caption": "Fig. 11: SSGA-2's best fitness over evaluations for each trial of this session "
+                            "(imitation's and the background refinements of answered gestures)"})
+    refined = sum(1 for _, d, _ in trial_events if d.get("source") == "refine")
+    figs.append({"id": "fig_loop", "file": figures.fig_loop(trial_events, out / "fig_loop.png"),
+                 "caption": f"The trial loop (Figs. 8 and 11 over repetitions): every trial on a SOM node, in "
+                            f"order. Filled: imitation's trial; hollow: a known gesture answered in interaction "
+                            f"and then refined in the background ({refined} in this session), SSGA-2 starting "
+                            f"from the node's best trajectory (eq. 6). Left: the trial's size-free score and "
+                            f"the node's stored best after it (the knowledge base keeps the better); right: the "
+                            f"evaluations SSGA-2 used"})
     try:
         from hubot.report.video import write_video
         video = write_video(s, out / "session.mp4", cfg.demo, cfg.sim.camera_rate_hz)
@@ -188,6 +198,7 @@ def build_report(mcap_path: str | Path, out_dir: str | Path, cfg: Config, *, kno
     rows = _trial_rows(s)
     timings = {"session_s": _r(s.duration_s, 1), "gestures": len(s.episodes),
                "trials": sum(1 for e in s.episodes if e.result == "trial"),
+               "refinements": refined,
                "answers": sum(1 for e in s.episodes if e.result == "recognised" and e.played_t_ns is not None),
                "plan_ms_median": _median([r["plan_ms"] for r in rows]),
                "plan_ms_max": max([r["plan_ms"] for r in rows if r["plan_ms"] is not None], default=None),
@@ -201,7 +212,8 @@ def build_report(mcap_path: str | Path, out_dir: str | Path, cfg: Config, *, kno
                "behaviour_changes": [{"t_s": _r((t - s.t0_ns) / 1e9, 1), "behaviour": d.get("behaviour"),
                                       "reason": d.get("reason")} for t, k, d in s.events if k == "behaviour_changed"],
                "figures": figs, "video": video, "recognition": _recognition(s, known_before), "trials": rows,
-               "timings": timings, "fidelity": fidelity, "notes": notes}
+               "timings": timings, "fidelity": fidelity, "notes": notes,
+               "trial_loop": figures.loop_rows(trial_events)}
     (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
     index = out / "index.html"
     index.write_text(html.page(summary), encoding="utf-8")

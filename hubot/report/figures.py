@@ -207,6 +207,56 @@ FIG3_PANELS = ("A: original image", "B: reduced colours", "long-term memory, sam
 FIG4_PANELS = ("the hand (camera frame)", "glove mask (HSV thresholds; white: searched)", "SSGA-1 templates")
 
 
+def loop_rows(trials: list[tuple[int, dict, str | None]]) -> list[dict[str, Any]]:
+    """Each committed trial as a repetition of its node: node, repetition (1 = the node's first trial in
+    this session), gesture, source (imitation, refine), score, the node's stored score after it, evaluations, warm start."""
+    seen: dict[Any, int] = {}
+    rows = []
+    for _, d, name in trials:
+        node = d.get("node")
+        if d.get("new"):
+            seen[node] = 0  # a new gesture on this node: its repetitions start again
+        seen[node] = seen.get(node, 0) + 1
+        rows.append({"node": node, "repetition": seen[node], "gesture": name, "source": d.get("source") or "imitation",
+                     "score": d.get("score"), "best_score": d.get("best_score"), "fitness": d.get("fitness"),
+                     "evaluations": d.get("evaluations"), "warm_start": d.get("warm_start")})
+    return rows
+
+
+def fig_loop(trials: list[tuple[int, dict, str | None]], out: Path) -> str:
+    """The trial loop: per node, each repetition's score and the node's stored best (left), and SSGA-2's
+    evaluations (right); filled = imitation's trial, hollow = a background refinement (eq. 6's warm start)."""
+    rows = loop_rows(trials)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8.4, 3.4))
+    nodes = sorted({r["node"] for r in rows if r["node"] is not None})
+    for i, node in enumerate(nodes):
+        colour = plt.cm.tab10(i % 10)
+        mine = [r for r in rows if r["node"] == node]
+        name = next((r["gesture"] for r in mine if r["gesture"]), "?")
+        best = [(r["repetition"], r["best_score"]) for r in mine if r["best_score"] is not None]
+        if best:
+            a.plot(*zip(*best), "-", color=colour, lw=1.2, label=f"node {node}: {name}")
+        for r in mine:
+            face = colour if r["source"] != "refine" else "none"
+            if r["score"] is not None:
+                a.scatter(r["repetition"], r["score"], s=36, color=face, edgecolors=colour, linewidths=1.4, zorder=3)
+            if r["evaluations"] is not None:
+                b.scatter(r["repetition"], r["evaluations"], s=36, color=face, edgecolors=colour, linewidths=1.4,
+                          zorder=3)
+    for ax in (a, b):
+        ax.set_xlabel("repetition of the node's gesture (in this session)")
+        ax.grid(alpha=0.3)
+    a.set_ylabel("score (size-free, per configuration)")
+    b.set_ylabel("SSGA-2 evaluations")
+    if nodes:
+        a.legend(fontsize=6, loc="best")
+    else:
+        a.text(0.5, 0.5, "no trial in this session", ha="center", va="center", transform=a.transAxes)
+    fig.suptitle("The trial loop: score per repetition (line: the node's stored best), evaluations used; "
+                 "filled = imitation, hollow = refinement", fontsize=9)
+    return _save(fig, out)
+
+
 def fig3_figure(st: Any) -> Any:
     """Human search's stages at one frame (``hubot.report.stages.Stages``), as the paper's Fig. 3, on one figure."""
     import matplotlib.patches as patches

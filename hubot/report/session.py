@@ -19,6 +19,14 @@ from hubot import mcap_io
 HOLD_END_S = 0.3
 RESULT_EVENTS = ("trial", "recognised", "unknown_gesture", "trial_failed", "answer_failed")
 PLAYED_EVENTS = ("reproduced", "answered")
+#: ``source`` of a ``trial`` event that interaction's background refinement sent: not a gesture's result
+#: (that gesture was answered); the report shows these trials in their own figure (``figures.fig_refine``).
+REFINE = "refine"
+
+
+def is_refinement(kind: str, detail: dict) -> bool:
+    """Whether an event is the trial of a background refinement."""
+    return kind == "trial" and detail.get("source") == REFINE
 
 
 @dataclass
@@ -82,6 +90,21 @@ class Session:
     def truth_of_frames(self, first: int, last: int) -> list[dict]:
         return [t for _, t in self.truth if first <= t.get("frame", -1) <= last]
 
+    def trial_events(self) -> list[tuple[int, dict, str | None]]:
+        """Every committed trial, imitation's and the background refinements', in order: (t ns, detail,
+        the sim's name for its gesture, from its frames or its episode)."""
+        gesture_at = _gesture_at(self)
+        by_trial = {e.detail.get("trial"): e.name for e in self.episodes if e.result == "trial"}
+        out = []
+        for t_ns, kind, d in self.events:
+            if kind != "trial":
+                continue
+            frames = d.get("frames")
+            name = (_name_of(self, gesture_at, int(frames[0]), int(frames[1])) if frames and len(frames) >= 2
+                    else by_trial.get(d.get("trial")))
+            out.append((t_ns, d, name))
+        return out
+
 
 def load(path: str | Path, prefix: str = "hubot") -> Session:
     """Read a recording (RecordingError on a bad file) and cut it into episodes."""
@@ -124,17 +147,22 @@ def _name_of(s: Session, gesture_at: dict[int, str], first: int, last: int) -> s
     return names.most_common(1)[0][0] if names else None
 
 
+def _gesture_at(s: Session) -> dict[int, str]:
+    return {t["frame"]: t["gesture"]["name"] for _, t in s.truth
+            if t.get("frame", -1) >= 0 and t.get("gesture") and t["gesture"].get("name")}
+
+
 def episodes(s: Session) -> list[Episode]:
-    """Pair each ``gesture`` event with the result and the played event that follow it."""
-    gesture_at = {t["frame"]: t["gesture"]["name"] for _, t in s.truth
-                  if t.get("frame", -1) >= 0 and t.get("gesture") and t["gesture"].get("name")}
+    """Pair each ``gesture`` event with the result and the played event that follow it (a background
+    refinement's trial is no gesture's result)."""
+    gesture_at = _gesture_at(s)
     out: list[Episode] = []
     for t_ns, kind, d in s.events:
         if kind == "gesture":
             first, last = (d.get("frames") or [0, 0])[:2]
             out.append(Episode(len(out), (int(first), int(last)), t_ns, d.get("behaviour", "?"),
                                float(d.get("duration_s", 0.0)), _name_of(s, gesture_at, int(first), int(last))))
-        elif out and kind in RESULT_EVENTS and out[-1].result is None:
+        elif out and kind in RESULT_EVENTS and out[-1].result is None and not is_refinement(kind, d):
             out[-1].result, out[-1].detail, out[-1].result_t_ns = kind, dict(d), t_ns
         elif out and kind == "answering" and out[-1].result == "recognised" and out[-1].play_start_t_ns is None:
             out[-1].play_start_t_ns = t_ns + int(float(d.get("approach_s", 0.0)) * 1e9)

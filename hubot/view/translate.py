@@ -50,7 +50,8 @@ def event_line(e: Event) -> str:
     if e.type == "mode_changed":
         return f"mode {d.get('previous')} -> {d.get('mode')} (behaviour {d.get('behaviour')})"
     if e.type == "trial":
-        return (f"trial {d.get('trial')}: SOM node {d.get('node')} ({'new' if d.get('new') else 'known'}), "
+        how = ", refined in the background" if d.get("source") == "refine" else ""
+        return (f"trial {d.get('trial')}: SOM node {d.get('node')} ({'new' if d.get('new') else 'known'}{how}), "
                 f"SSGA-2 fitness {d.get('fitness')}, {d.get('mean_error_mm')} mm, {d.get('plan_ms')} ms")
     if e.type == "answered":
         return f"answered with the motion of node {d.get('node')}"

@@ -9,6 +9,7 @@ the others (a phase offset for both-arm answers).
 from __future__ import annotations
 
 import threading
+import time
 from typing import Callable, Mapping
 
 from common.joints import ARM_JOINTS, BY_NAME
@@ -46,8 +47,10 @@ class Player:
     """
 
     def __init__(self, arbiter: Arbiter, measured: Callable[[], Mapping[str, float | None]],
-                 time_to_reach: Callable[[Mapping[str, float]], float] | None = None) -> None:
+                 time_to_reach: Callable[[Mapping[str, float]], float] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.arbiter, self._measured, self._time_to_reach = arbiter, measured, time_to_reach
+        self._clock = clock
         self._lock = threading.Lock()
         self._ends: dict[str, tuple[str, float]] = {}  # arm -> (owner, end time)
         #: How long the last ``play`` spent approaching the clips' first configurations (s).
@@ -60,6 +63,7 @@ class Player:
 
     def play(self, owner: str, clips: list[tuple[Clip, float]], now_s: float) -> float:
         """Play each (clip, delay_s) on its arm; returns when the last one ends (monotonic s)."""
+        began_s = self._clock()
         measured = self._measured()
         # Each clip is timed along its joint path against the joints' limits, as near the demonstrated
         # tempo as they allow (``planning/timing.py``); the delays stretch like the slowest clip, so
@@ -84,6 +88,9 @@ class Player:
             if self._time_to_reach is not None:
                 approach_s = max(approach_s, self._time_to_reach(first) + APPROACH_SETTLE_S)
         self.last_approach_s = approach_s
+        # The time spent timing the clips (tens of ms; more on a loaded machine) must not come out of
+        # the approach: the arm would start the clip before it reached the first configuration.
+        now_s += max(0.0, self._clock() - began_s)
         end_all = now_s
         for clip, delay_s in clips:
             joints = ARM_JOINTS[clip.arm]

@@ -22,9 +22,29 @@ from motion_cpu.behaviour.base import BehaviourContext, Suggestion
 from motion_cpu.behaviour.facing import FacingBehaviour
 from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.head_servo import HeadServo
+from motion_cpu.learning.learner import TrialResult
 from motion_cpu.learning.segmentation import Gesture
 from motion_cpu.planning.clip import Clip
 from motion_cpu.planning.fit import fit_fields
+
+
+def trial_fields(result: TrialResult, plan_ms: float, source: str) -> dict[str, Any]:
+    """A committed trial as its ``trial`` event says it; ``source``: "imitation", or "refine" (interaction's
+    background trial on a gesture it answered; the field is not ``kind``, which names the event itself)."""
+    plan = result.plan
+    fields = {"trial": result.trial_id, "node": result.node, "new": result.is_new, "source": source,
+              "quantisation_error": round(result.quantisation_error, 4),
+              "fitness": round(plan.fitness, 5), "mean_error_mm": round(plan.mean_error_m * 1000, 2),
+              "evaluations": plan.evaluations, "plan_ms": round(plan_ms, 1),
+              "configurations": int(len(plan.trajectory_rad)), "scale": round(result.scale, 3),
+              # eq. 6: started from the node's best so far; this trial's score and the node's after the commit.
+              "warm_start": result.warm_start,
+              "score": None if result.score is None else round(result.score, 7),
+              "best_score": None if result.best_score is None else round(result.best_score, 7)}
+    # What the plan gave up to fit the arm at the person's tempo (size, time or nothing), and by how much.
+    fields.update(fit_fields(plan, result.arm, result.scale))
+    return fields
+
 
 class ImitationBehaviour(FacingBehaviour):
     """Learns from each gesture and plays what it learned on the imitation arm."""
@@ -55,13 +75,7 @@ class ImitationBehaviour(FacingBehaviour):
         result = self.worker.learner.trial(gesture, self.arm, None if None in start else np.array(start))
         plan_ms = (time.monotonic() - t0) * 1000
         plan = result.plan
-        self.last_trial = {"trial": result.trial_id, "node": result.node, "new": result.is_new,
-                           "quantisation_error": round(result.quantisation_error, 4),
-                           "fitness": round(plan.fitness, 5), "mean_error_mm": round(plan.mean_error_m * 1000, 2),
-                           "evaluations": plan.evaluations, "plan_ms": round(plan_ms, 1),
-                           "configurations": int(len(plan.trajectory_rad)), "scale": round(result.scale, 3)}
-        # What the plan gave up to fit the arm at the person's tempo (size, time or nothing), and by how much.
-        self.last_trial.update(fit_fields(plan, result.arm, result.scale))
+        self.last_trial = trial_fields(result, plan_ms, "imitation")
         self.ctx.emit("trial", **self.last_trial)
         learned = {"trial": result.trial_id, "node": result.node}
         if not alive():
@@ -70,6 +84,7 @@ class ImitationBehaviour(FacingBehaviour):
             return
         clip = Clip.of(result.arm, plan.trajectory_rad, getattr(plan, "times_s", None), gesture.duration_s)
         end_s = self.worker.player.play(self.owner, [(clip, 0.0)], self.ctx.clock())
+        self.worker.moving()
         if not self.worker.wait_played(end_s, alive):
             self.worker.skip(gesture, f"learned as trial {result.trial_id}, its reproduction stopped: the imitation "
                              "ended while it played", **learned)
@@ -85,6 +100,7 @@ class ImitationBehaviour(FacingBehaviour):
 
     def summary(self) -> dict[str, Any]:
         learner = self.worker.learner
-        return {"trials": learner.trials, "nodes_used": int(np.count_nonzero(learner.som.hits)),
+        return {"trials": learner.trials, "refinements": learner.refinements,
+                "nodes_used": int(np.count_nonzero(learner.som.hits)),
                 "gestures": self.worker.segmenter.stats.emitted, "reproduced": self.reproduced,
                 "skipped": self.worker.skipped, "wrong_size": self.worker.wrong_size, "last_trial": self.last_trial}

@@ -4,6 +4,14 @@ node's learned motion on both arms (``reproduction.py``); a novel one is offered
 Recognition starts as soon as the hand comes to rest (the worker's look-ahead); when the
 segmenter then ends that very gesture, its answer starts without recognising it again.
 
+A known gesture is also a learning trial (``behaviour.refine_known``): once its answer has been
+played, the worker's background thread refines its SOM node and plans it again with SSGA-2 from
+the node's best trajectory (eq. 6), committed as imitation commits a trial and announced by a
+``trial`` event with ``source = "refine"``. The answer never waits for it; the planning runs in the
+planning process (``learning/planning_process.py``), off this process's GIL. So the paper's trial loop
+(Figs. 8 and 11: the same node selected as the person repeats, its fitness improving) runs in the
+default story too, not only under a pinned ``imitation``.
+
 The head keeps the person centred while it runs. Under ``auto`` the coordinator follows the
 suggestions: a novel gesture -> an imitation trial on that very gesture; the person lost -> search.
 """
@@ -20,6 +28,7 @@ from motion_cpu.behaviour.base import BehaviourContext, Suggestion
 from motion_cpu.behaviour.facing import FacingBehaviour
 from motion_cpu.behaviour.gestures import GestureWorker
 from motion_cpu.behaviour.head_servo import HeadServo
+from motion_cpu.behaviour.imitation import trial_fields
 from motion_cpu.behaviour.reproduction import ReproductionPolicy
 from motion_cpu.learning.segmentation import Gesture
 from motion_cpu.planning.clip import Clip
@@ -59,6 +68,10 @@ class InteractionBehaviour(FacingBehaviour):
         self.last_answer: dict[str, Any] | None = None
         self._ahead: tuple[Gesture, Any, Any] | None = None  # (gesture, match, motion) recognised ahead
         self.recognised_ahead = 0
+        #: Background refinements of answered gestures: committed, and not learned (the SOM took them for new).
+        self.refined = 0
+        self.refine_skipped = 0
+        self.last_refinement: dict[str, Any] | None = None
 
     def enter(self, now_s: float, payload: Any = None) -> None:
         self._ahead = None  # knowledge may have grown since
@@ -86,7 +99,34 @@ class InteractionBehaviour(FacingBehaviour):
         return (*self.worker.learner.answer(gesture), False)
 
     def _answer(self, gesture: Gesture, alive) -> None:
-        """The worker's job: recognise, then answer with both arms or offer the gesture to imitation."""
+        """The worker's job: recognise, then answer with both arms or offer the gesture to imitation.
+
+        A known gesture is then refined in the background (``behaviour.refine_known``), after its answer.
+        """
+        motion = self._answer_now(gesture, alive)
+        if motion is not None and self.cfg.refine_known:
+            self.worker.background("refine", lambda: self._refine(gesture, motion))
+
+    def _refine(self, gesture: Gesture, motion: Any) -> None:
+        """The background trial on an answered gesture: the SOM's step for its node, SSGA-2 from the node's best (eq. 6)."""
+        t0 = time.monotonic()
+        result = self.worker.learner.trial(gesture, motion.arm, None, known_only=True,
+                                           run_plan=self.worker.plan_elsewhere)
+        plan_ms = (time.monotonic() - t0) * 1000
+        frames = [gesture.first_frame, gesture.last_frame]
+        if result is None:
+            self.refine_skipped += 1
+            self.ctx.emit("refine_skipped", node=motion.node, frames=frames,
+                          reason="answered with its nearest node's motion, but farther than som.novelty_threshold "
+                                 "from it: not learned in the background")
+            return
+        self.refined += 1
+        self.last_refinement = trial_fields(result, plan_ms, "refine") | {"answered_node": motion.node,
+                                                                           "frames": frames}
+        self.ctx.emit("trial", **self.last_refinement)
+
+    def _answer_now(self, gesture: Gesture, alive) -> Any:
+        """Recognise and answer; the node's motion once the gesture was recognised as known (None: novel)."""
         t0 = time.perf_counter()
         match, motion, ahead = self._recognise(gesture)
         t1 = time.perf_counter()
@@ -97,7 +137,7 @@ class InteractionBehaviour(FacingBehaviour):
             self.suggest(Suggestion(BehaviourName.IMITATION,
                                     f"novel gesture (nearest node {match.node}, quantisation error {qe})",
                                     payload=gesture))
-            return
+            return None
         # At this gesture's tempo, timed against the limits (by the look-ahead, as a rule); the other
         # arm's clips are its mirror images, timed alike, so the player plays them as they are.
         timing = answer_timing(motion, gesture.duration_s, self.cfg.answer_tempo_range)
@@ -107,9 +147,10 @@ class InteractionBehaviour(FacingBehaviour):
         if not alive():
             self.worker.skip(gesture, f"recognised as node {match.node}, not answered: the interaction ended first",
                              node=match.node)
-            return
+            return motion
         end_s = self.worker.player.play(self.owner, clips, self.ctx.clock())
         t2 = time.perf_counter()
+        self.worker.moving()
         self.last_answer = {"node": match.node, "answer": answer,
                             "arms": [c.arm for c, _ in clips], "delays_s": [round(d * self.worker.player.last_slowdown, 3) for _, d in clips],
                             "duration_s": round(self._played_s(clip), 3),
@@ -128,9 +169,10 @@ class InteractionBehaviour(FacingBehaviour):
         if not self.worker.wait_played(end_s, alive):
             self.worker.skip(gesture, f"recognised as node {match.node}, its answer stopped: the interaction ended "
                              "while it played", node=match.node)
-            return
+            return motion
         self.answered += 1
         self.ctx.emit("answered", node=match.node, answer=answer)
+        return motion
 
     def _played_s(self, clip: Clip) -> float:
         """How long the answer's own motion (its first clip) plays, as the player timed it."""
@@ -145,7 +187,8 @@ class InteractionBehaviour(FacingBehaviour):
 
     def summary(self) -> dict[str, Any]:
         return {"answered": self.answered, "unknown": self.unknown, "recognised_ahead": self.recognised_ahead,
-                "last_answer": self.last_answer,
+                "last_answer": self.last_answer, "refined": self.refined, "refine_skipped": self.refine_skipped,
+                "refine_dropped": self.worker.background_dropped, "last_refinement": self.last_refinement,
                 "head": self.head.summary() if hasattr(self.head, "summary") else {}}
 
 

@@ -1,9 +1,10 @@
-"""The self-organising map that clusters gesture encodings (the paper's 10-node SOM).
+"""The map that clusters gesture encodings (the paper's SOM), learning online with a novelty test.
 
-Nodes lie on a line (node index is the map coordinate). Competitive learning moves the
-best-matching node and, less, its map neighbours towards each input; the neighbourhood and
-the rate shrink during batch training. A gesture whose quantisation error (distance to the
-best node) exceeds the novelty threshold is new: online learning gives it a free node.
+Each node holds one gesture class. A gesture whose quantisation error (distance to the best
+used node) exceeds the novelty threshold is new and takes a free node; a known one moves its
+node towards it. There is no neighbourhood: nodes are taken in the order gestures arrive, so
+map neighbours are not similar gestures, and a neighbourhood wide enough to move a neighbour
+merged classes (docs/learning.md, SOM, measured); the map is competitive learning with novelty.
 """
 from __future__ import annotations
 
@@ -59,13 +60,6 @@ class Som:
         qe = float(d[node])
         return Match(node=node, quantisation_error=qe, is_new=(not used.any()) or qe > self.config.novelty_threshold)
 
-    def _neighbourhood(self, winner: int, radius: float) -> np.ndarray:
-        """Gaussian neighbourhood over the node line, 1 at the winner."""
-        idx = np.arange(len(self.weights))
-        if radius <= 0:
-            return (idx == winner).astype(float)
-        return np.exp(-((idx - winner) ** 2) / (2.0 * radius ** 2))
-
     def learn(self, x: np.ndarray) -> Match:
         """One online trial: a new gesture takes a free node (or the least used one), a known one is refined."""
         x = self._check(x)
@@ -79,43 +73,9 @@ class Som:
         # The winner's rate is 1 / (its gestures + 1), never below online_rate: the node is the
         # mean of its first repetitions, not the first one, then follows slow drift.
         rate = max(self.config.online_rate, 1.0 / (self.hits[m.node] + 1))
-        h = self._neighbourhood(m.node, self.config.radius_end) * self.used()
-        self.weights += rate * h[:, None] * (x - self.weights)
+        self.weights[m.node] += rate * (x - self.weights[m.node])
         self.hits[m.node] += 1
         return m
-
-    def train(self, data: np.ndarray, rng: np.random.Generator, epochs: int | None = None) -> None:
-        """Batch competitive learning with a linearly shrinking rate and neighbourhood radius."""
-        data = self._check(data)
-        cfg = self.config
-        epochs = cfg.epochs if epochs is None else epochs
-        for e in range(epochs):
-            frac = e / max(1, epochs - 1)
-            rate = cfg.learning_rate + (cfg.learning_rate_end - cfg.learning_rate) * frac
-            radius = cfg.radius + (cfg.radius_end - cfg.radius) * frac
-            for x in data[rng.permutation(len(data))]:
-                winner = int(np.argmin(np.linalg.norm(self.weights - x, axis=1)))
-                self.weights += rate * self._neighbourhood(winner, radius)[:, None] * (x - self.weights)
-        winners = np.argmin(np.linalg.norm(self.weights[None] - data[:, None], axis=2), axis=1)
-        self.hits = np.bincount(winners, minlength=len(self.weights))
-
-    def fit(self, data: np.ndarray, rng: np.random.Generator, epochs: int | None = None) -> None:
-        """Online novelty pass over ``data`` (seeds one node per distinct gesture), then refinement.
-
-        Refinement is competitive learning among the used nodes only, with the final (small)
-        neighbourhood, so free nodes stay free for gestures not yet seen.
-        """
-        data = self._check(data)
-        for x in data[rng.permutation(len(data))]:
-            self.learn(x)
-        cfg = self.config
-        epochs = cfg.epochs if epochs is None else epochs
-        for e in range(epochs):
-            rate = cfg.learning_rate_end + (cfg.online_rate - cfg.learning_rate_end) * (1 - e / max(1, epochs - 1))
-            for x in data[rng.permutation(len(data))]:
-                m = self.match(x)
-                h = self._neighbourhood(m.node, cfg.radius_end) * self.used()
-                self.weights += rate * h[:, None] * (x - self.weights)
 
     def set_state(self, weights: np.ndarray, hits: np.ndarray) -> None:
         """Load weights (nodes, dim) and hit counts (nodes,), e.g. from the knowledge base."""

@@ -5,7 +5,9 @@ best-fitness history (the paper's Fig. 11). Structure as in the paper: an initia
 around the knowledge base's trajectory (eq. 6); a steady-state loop that removes the worst
 and inserts children of the elite (elite crossover) mutated with a step that adapts to the
 parent's fitness; then local search, here damped Gauss-Newton steps with the FK's analytic
-Jacobian from the best few individuals at once (a memetic GA; docs/learning.md).
+Jacobian from the best few individuals at once (a memetic GA; docs/learning.md). An addition:
+part of the initial draws is uniform within the joint limits and kept aside as a pool of
+local-search starts, which reaches solutions far from theta^INIT (``bench_ablation_ga.py``).
 """
 from __future__ import annotations
 
@@ -20,6 +22,10 @@ from motion_cpu.planning.local_search import JACOBIAN_COST_EVALS, GaussNewton, r
 
 #: The local search goes on from further starts while some configuration is farther than this from its target (m).
 REACHED_M = 1e-6
+#: At most this many reach-restoring steps end a local search. Each is kept while f_p falls by 0.1 %;
+#: on a path held against a joint limit, where every clipped step gains a little, they ran on until
+#: the budget was spent (~2,000 evaluations, ~70 ms of a 170 ms plan).
+RESTORE_STEPS = 8
 
 __all__ = ["PlanResult", "PlanError", "plan", "neutral_trajectory", "resample_trajectory"]
 
@@ -163,7 +169,9 @@ def local_search(search: _Search, starts: np.ndarray, f_starts: np.ndarray, max_
     best = int(np.argmin(fx))
     xb, fb = x[best], float(fx[best])
     f_p, _ = fitness.terms(xb)
-    while search.left() >= JACOBIAN_COST_EVALS + 1:
+    for _ in range(RESTORE_STEPS):
+        if search.left() < JACOBIAN_COST_EVALS + 1:
+            break
         cand = restore(fitness.arm, xb, fitness.targets_m, search.lo, search.hi)
         search.used += JACOBIAN_COST_EVALS
         fc = float(search.evaluate(cand[None])[0])
@@ -229,26 +237,39 @@ def search_trajectory(fitness: TrajectoryFitness, init: np.ndarray, rng: np.rand
     # The GA phase gets ga_share of the budget; at least half of it goes to the steady-state loop.
     ga_end = max(2, int(round(cfg.ga_share * evaluations)))
     g = max(2, min(population, ga_end // 2))
-    pop = _initial_population(np.clip(init, lo, hi), g, cfg.init_noise_rad, rng)
+    # A share of the initial draws is uniform within the limits and kept out of the evolution: a
+    # pool of starts in the other elbow and yaw branches, which eq. 6 around one pose never reaches
+    # and the elite crossover would breed out (bench/bench_ablation_ga.py, docs/learning.md).
+    with_pool = cfg.local_starts > 1 and cfg.uniform_starts > 0
+    n_pool = max(0, min(g - 2, int(round(cfg.init_uniform_share * g)))) if with_pool else 0
+    pool = rng.uniform(lo, hi, size=(n_pool,) + init.shape)
+    f_pool = search.evaluate(pool) if n_pool else np.zeros(0)
+    pop = _initial_population(np.clip(init, lo, hi), g - n_pool, cfg.init_noise_rad, rng)
     fit = search.evaluate(pop)
-    search.note(fit.min())
+    search.note(min(fit.min(), f_pool.min(initial=np.inf)))
     evolve(search, pop, fit, ga_end, cfg, rng)
     ga_fitness = float(fit.min())
     x, fx = pop[int(np.argmin(fit))].copy(), ga_fitness
     tried: set[int] = set()
+    tried_pool: set[int] = set()
     rounds = 0
-    # Local search from the best distinct individuals; the next ones while the hand is off its
-    # targets (a poor basin) and the budget lasts.
+    # Local search from the best distinct individuals (``uniform_starts`` of them from the pool);
+    # the next ones while the hand is off its targets (a poor basin) and the budget lasts.
+    k_pool = min(cfg.uniform_starts, cfg.local_starts - 1) if n_pool else 0
     while search.left() >= cfg.local_starts * (JACOBIAN_COST_EVALS + 1) + 2 * (JACOBIAN_COST_EVALS + 1):
-        chosen = _distinct_best(pop, fit, cfg.local_starts, tried)
-        if len(chosen) == 0:
+        chosen = _distinct_best(pop, fit, cfg.local_starts - k_pool, tried)
+        chosen_pool = _distinct_best(pool, f_pool, k_pool, tried_pool) if k_pool else np.zeros(0, dtype=int)
+        if len(chosen) + len(chosen_pool) == 0:
             break
         tried.update(int(i) for i in chosen)
-        xl, fl = local_search(search, pop[chosen].copy(), fit[chosen].copy(), cfg.local_iterations)
+        tried_pool.update(int(i) for i in chosen_pool)
+        starts = np.concatenate([pop[chosen.astype(int)], pool[chosen_pool.astype(int)]])
+        f_starts = np.concatenate([fit[chosen.astype(int)], f_pool[chosen_pool.astype(int)]])
+        xl, fl = local_search(search, starts, f_starts, cfg.local_iterations)
         if fl < fx:
             x, fx = xl, fl
         rounds += 1
-        if rounds >= cfg.local_rounds and np.max(fitness.errors_m(x)) < REACHED_M:
+        if rounds >= cfg.max_local_rounds or (rounds >= cfg.local_rounds and np.max(fitness.errors_m(x)) < REACHED_M):
             break
     if search.history[-1][0] == search.used:
         search.history[-1] = (search.used, float(fx))  # the history ends at the result

@@ -278,3 +278,98 @@ def test_a_gesture_waiting_when_its_behaviour_ends_is_skipped_with_the_reason(ri
     said = wait_for(lambda: [d for k, d in events if k == "gesture_skipped" and d.get("trial") == trial["trial"]],
                     10.0, "a gesture_skipped event for the trial whose reproduction the exit stopped")
     assert "reproduc" in said[0]["reason"] and "reproduced" not in [k for k, _ in events]
+
+
+# --- the trial loop in interaction: a known gesture is answered, then refined in the background -------------
+
+
+class BlockingPlans:
+    """Stands in for the worker's ``plan_elsewhere``: records each call's thread and eq. 6's start (the node's
+    best trajectory handed to the planner); once ``hold()`` is called, the next call waits for ``release()``
+    (so a test can see what happens while a refinement plans), then plans in the planning process."""
+
+    def __init__(self, plan_elsewhere) -> None:
+        self._plan = plan_elsewhere
+        self.calls: list[dict] = []
+        self._held = threading.Event()
+        self._go = threading.Event()
+        self.blocked = threading.Event()
+
+    def hold(self) -> None:
+        self._held.set()
+
+    def release(self) -> None:
+        self._go.set()
+
+    def __call__(self, fn, *args):
+        self.calls.append({"thread": threading.current_thread().name, "best_rad": args[5]})
+        if self._held.is_set() and not self.blocked.is_set():
+            self.blocked.set()
+            assert self._go.wait(30.0), "the test never released the refinement"
+        return self._plan(fn, *args)
+
+
+def _nth(events, kind: str, n: int = 1, **match) -> list[dict]:
+    got = [d for k, d in events if k == kind and all(d.get(f) == v for f, v in match.items())]
+    return got if len(got) >= n else []
+
+
+def test_a_known_gesture_is_answered_then_refined_from_its_node_s_best_and_the_answer_never_waits(rig, monkeypatch):
+    ctx, interaction, imitation, events, wait_event, arbiter = rig
+    learner = interaction.worker.learner
+    learned = _learn_square(imitation, wait_event)
+    node = learned["node"]
+    best = learner.kb.node(node)
+    hits = int(learner.som.hits[node])
+    assert len(learner.kb.trials()) == 1
+    worker = interaction.worker
+    plans = BlockingPlans(worker.plan_elsewhere)
+    monkeypatch.setattr(worker, "plan_elsewhere", plans)
+    plans.hold()
+    interaction.enter(time.monotonic())
+    interaction.worker.submit(gesture("square", 2), "answer", interaction._answer)
+    wait_for(plans.blocked.is_set, 30.0, "the refinement planning in the background")
+    # The answer came first: recognised, its arms claimed, played; the refinement plans after it, off the worker.
+    kinds = [k for k, _ in events]
+    assert kinds.index("answering") < kinds.index("answered")
+    assert plans.calls[0]["thread"] == "gestures-background"
+    # eq. 6: the refinement's initial population is centred on the node's best trajectory so far.
+    assert plans.calls[0]["best_rad"] is not None and np.array_equal(plans.calls[0]["best_rad"], best.trajectory_rad)
+    # While that refinement still plans, the next known gesture is answered at once.
+    interaction.worker.submit(_later(gesture("square", 3), 500), "answer", interaction._answer)
+    wait_for(lambda: _nth(events, "answering", 2), 30.0, "the second answer while the refinement plans")
+    assert not _nth(events, "trial", source="refine")  # nothing committed yet: the answer did not wait for it
+    plans.release()
+    refined = wait_for(lambda: _nth(events, "trial", 2, source="refine"), 60.0, "both refinements committed")
+    first = refined[0]
+    assert first["node"] == node and first["answered_node"] == node and not first["new"]
+    assert first["warm_start"] is True
+    assert first["best_score"] <= min(first["score"], best.score) + 1e-12  # the KB kept the better of old and new
+    assert len(learner.kb.trials()) == 3 and learner.som.hits[node] == hits + 2  # the node was refined twice
+    kinds = [k for k, _ in events]
+    assert kinds.index("answered") < kinds.index("trial", kinds.index("reproduced") + 1)
+    assert interaction.summary()["refined"] == 2 and imitation.summary()["refinements"] == 2
+    assert worker.planning.calls == 2 and worker.planned_in_thread == 0  # planned in the planning process
+
+
+def test_with_refine_known_off_a_known_gesture_is_answered_and_not_learned(rig):
+    ctx, interaction, imitation, events, wait_event, arbiter = rig
+    learner = interaction.worker.learner
+    _learn_square(imitation, wait_event)
+    interaction.cfg.refine_known = False
+    interaction.enter(time.monotonic())
+    interaction.worker.submit(gesture("square", 2), "answer", interaction._answer)
+    wait_event("answered")
+    wait_for(lambda: not interaction.worker.busy, 10.0, "the worker done with the answer")
+    assert not interaction.worker.background_waiting()
+    assert len(learner.kb.trials()) == 1 and interaction.summary()["refined"] == 0
+
+
+def test_a_refinement_never_learns_a_gesture_the_som_takes_for_new(rig):
+    ctx, interaction, imitation, events, wait_event, arbiter = rig
+    learner = interaction.worker.learner
+    _learn_square(imitation, wait_event)
+    hits, fsnn = learner.som.hits.copy(), learner.fsnn.weights.copy()
+    assert learner.trial(gesture("circle_cw", 0), "right", known_only=True) is None
+    assert np.array_equal(learner.som.hits, hits) and np.array_equal(learner.fsnn.weights, fsnn)
+    assert len(learner.kb.trials()) == 1

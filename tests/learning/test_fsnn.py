@@ -62,6 +62,26 @@ def test_eq4_hebbian_weight_links_consecutive_spikes_only():
     assert np.all(np.diag(net.weights) == 0.0)
 
 
+def test_eq4_default_weights_remember_a_whole_gesture():
+    """gamma_wgt is per step: with the default a link learned at a gesture's start keeps over a
+    third of its value after the rest of its 96 resampled steps (0.9 kept 4e-5)."""
+    cfg = FsnnConfig(sigma_px=8.0, gamma_syn=0.1, refractory_r=2.0)
+    net = Fsnn(cfg)
+    net.step(net.centres_px[12])
+    net.step(net.centres_px[13])
+    w0 = net.weights[12, 13]
+    assert w0 > 0.0
+    for _ in range(cfg.resample_points - 2):
+        net.step(np.array([-500.0, -500.0]))
+    assert net.weights[12, 13] > 0.3 * w0
+
+
+def test_eq4_off_with_a_zero_rate():
+    net = Fsnn(FsnnConfig(xi_wgt=0.0))
+    net.run(60 + 30 * np.random.default_rng(0).random((60, 2)), learn=True)
+    assert np.all(net.weights == 0.0)
+
+
 def test_weights_feed_the_synaptic_term():
     net = Fsnn(FsnnConfig(gamma_syn=0.5))
     w = np.zeros((25, 25))

@@ -302,7 +302,10 @@ def _planned_at_full_size():
     from common.config import Config
     from common.config.learning import Ssga2Config
 
-    return replace(Config(), ssga2=Ssga2Config(fit_to_limits="slow"))
+    # Starts around theta^INIT only (eq. 6): both circles then land in the same basin, so the score
+    # compares the same reproduction at two sizes. With the uniform pool the small circle found a
+    # smoother basin of its own (f_d 0.13 against 0.21), which the size-free score rightly prefers.
+    return replace(Config(), ssga2=Ssga2Config(fit_to_limits="slow", init_uniform_share=0.0))
 
 
 def test_a_larger_faithful_reproduction_is_not_replaced_by_a_smaller_one(tmp_path):

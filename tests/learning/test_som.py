@@ -1,4 +1,4 @@
-"""SOM: competitive learning on synthetic clusters, novelty, online allocation."""
+"""SOM: online competitive learning with novelty on synthetic clusters, node allocation, removed keys."""
 import numpy as np
 import pytest
 
@@ -14,29 +14,30 @@ def clusters(rng, k=4, per=25, dim=12, spread=0.05):
     return x, np.repeat(np.arange(k), per), centres
 
 
-def test_batch_training_separates_clusters_and_shrinks_error():
-    rng = np.random.default_rng(0)
-    x, labels, centres = clusters(rng)
-    som = Som(12, SomConfig(nodes=6, epochs=30), seed=1)
-    qe_before = np.mean([som.match(v).quantisation_error for v in x])
-    som.train(x, np.random.default_rng(2))
-    qe_after = np.mean([som.match(v).quantisation_error for v in x])
-    assert qe_after < 0.3 * qe_before
-    nodes = [som.match(v).node for v in x]
-    share, distinct = node_agreement(nodes, labels.tolist())
-    assert distinct and share >= 0.95
-    # Nodes map onto the cluster centres.
-    for c in centres:
-        assert np.min(np.linalg.norm(som.weights - c, axis=1)) < 0.1
+def test_a_known_gesture_moves_its_own_node_only():
+    """No neighbourhood: a repetition refines the winner, every other node (used or free) stays."""
+    som = Som(2, SomConfig(nodes=4, novelty_threshold=0.5))
+    for v in ([1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]):
+        som.learn(np.array(v))
+    before = som.weights.copy()
+    m = som.learn(np.array([0.9, 0.2]))
+    assert not m.is_new and m.node == 0
+    assert np.allclose(som.weights[0], [0.95, 0.1])  # the mean of its two gestures
+    assert np.array_equal(som.weights[1:], before[1:])
 
 
-def test_neighbourhood_pulls_map_neighbours_with_radius():
-    som = Som(2, SomConfig(nodes=5, radius=1.0, radius_end=1.0, learning_rate=0.5, learning_rate_end=0.5, epochs=1))
-    som.weights[:] = 0.0
-    som.train(np.array([[1.0, 0.0]]), np.random.default_rng(0), epochs=1)
-    moved = som.weights[:, 0]
-    # All nodes tie, so node 0 wins; the others follow by the Gaussian of their map distance.
-    assert np.allclose(moved, 0.5 * np.exp(-np.arange(5) ** 2 / 2.0))
+@pytest.mark.parametrize("key", ["epochs", "learning_rate", "learning_rate_end", "radius", "radius_end"])
+def test_removed_som_keys_are_refused_in_one_line(tmp_path, key):
+    from common.config import load_config
+    from common.errors import ConfigError
+
+    old = tmp_path / "old.toml"
+    old.write_text(f"[som]\n{key} = 1\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(old, environ={})
+    msg = str(err.value)
+    assert "\n" not in msg and f"som.{key} was removed" in msg and "delete the key" in msg
+    assert not hasattr(SomConfig(), key)
 
 
 def test_online_learning_gives_new_gestures_free_nodes():

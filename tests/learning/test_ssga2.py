@@ -43,7 +43,7 @@ def test_plan_reaches_reachable_path_within_limits_and_is_reproducible():
     assert np.all(a.trajectory_rad >= lo) and np.all(a.trajectory_rad <= hi)
     # Measured on the benchmark's paths: ~1e-8 mm median, worst < 1e-6 mm (docs/benchmarks.md).
     assert a.mean_error_m < 1e-6 and np.max(a.errors_m) < 1e-5
-    assert 1000 < a.evaluations <= 5000
+    assert Ssga2Config().ga_share * 5000 < a.evaluations <= 5000  # the local search ran after the GA phase
     # History: evaluations increase, best fitness never gets worse, and it ends at the result.
     h = a.history
     assert np.all(np.diff(h[:, 0]) > 0) and np.all(np.diff(h[:, 1]) <= 0) and h[-1, 0] == a.evaluations
@@ -54,8 +54,9 @@ def test_plan_reaches_reachable_path_within_limits_and_is_reproducible():
 
 def test_steady_state_loop_runs_at_a_small_budget():
     _, targets = reachable_path("right", 10, np.random.default_rng(3))
-    res = plan(targets, "right", seed=1, evaluations=1000)
-    # The GA phase (200 evaluations at ga_share 0.2) is half initial population, half steady-state loop.
+    res = plan(targets, "right", seed=1, evaluations=1000, config=Ssga2Config(ga_share=0.2))
+    # The GA phase (200 evaluations at ga_share 0.2) is half initial population (eq. 6 and the uniform
+    # pool), half steady-state loop.
     ga_rows = res.history[res.history[:, 0] <= 200]
     assert len(ga_rows) >= 3 and ga_rows[-1, 0] == 200
     assert res.ga_fitness < res.history[0, 1]
@@ -173,3 +174,76 @@ def test_more_local_rounds_never_return_a_worse_plan():
     three = plan(targets, "right", seed=2, config=Ssga2Config(local_rounds=3))
     assert three.evaluations > one.evaluations  # the later rounds ran
     assert three.fitness <= one.fitness + 1e-12
+
+
+def test_block_tridiagonal_step_is_the_dense_gauss_newton_step():
+    """The step (one dense solve up to DENSE_MAX_M configurations, chunk by chunk above) equals a dense
+    (4m x 4m) solve built by hand, with joints held at limits."""
+    from motion_cpu.planning.local_search import DENSE_MAX_M, GaussNewton, _difference_hessian
+
+    lo, hi = arm_limits("right")
+    rng = np.random.default_rng(4)
+    for m, start in [(7, None), (7, np.zeros(4)), (DENSE_MAX_M + 3, None), (DENSE_MAX_M + 3, np.zeros(4))]:
+        _, targets = reachable_path("right", m, rng)
+        fit = TrajectoryFitness(targets, "right", 0.05, start)
+        x = rng.uniform(lo, hi, size=(3, m, 4))
+        x[0, 2, 0], x[1, :, 3] = lo[0], hi[3]  # at a limit: held if the step would push past it
+        gn = GaussNewton(fit, lo, hi, 3)
+        gn.lam = np.array([1e-4, 1e-2, 1.0])
+        got = gn.step(x)
+        # The same step by a dense solve, built as the docstring of local_search.py says.
+        pos, jac = kinematics.jacobian("right", x)
+        err = pos - targets
+        w = 1.0 / np.linalg.norm(err, axis=-1)
+        for b in range(3):
+            h = 2 * 0.05 * np.kron(_difference_hessian(m, start is not None), np.eye(4))
+            for i in range(m):
+                h[4 * i:4 * i + 4, 4 * i:4 * i + 4] += w[b, i] * jac[b, i].T @ jac[b, i]
+            h[np.diag_indices(4 * m)] += gn.lam[b] * (1 + np.diag(h))
+            g = np.concatenate([w[b, i] * jac[b, i].T @ err[b, i] for i in range(m)])
+            g += gn.gradient_motion(x[b:b + 1])[0].ravel()
+            xf = x[b].ravel()
+            held = ((xf <= np.tile(lo, m) + 1e-12) & (g > 0)) | ((xf >= np.tile(hi, m) - 1e-12) & (g < 0))
+            h[held, :] = 0.0
+            h[:, held] = 0.0
+            h[held, held] = 1.0
+            g[held] = 0.0
+            want = np.clip(xf + np.linalg.solve(h, -g), np.tile(lo, m), np.tile(hi, m)).reshape(m, 4)
+            assert np.allclose(got[b], want, atol=1e-10)
+
+
+def test_uniform_pool_finds_the_branch_far_from_the_neutral_pose():
+    """Paths around yaw +-1.2 rad, elbow bent (bench_ablation_ga's elbow-flip family): from eq. 6
+    around the neutral pose alone the plan stays in the wrong branch, far off its targets; with the
+    pool of uniform starts it reaches them."""
+    import sys
+    from dataclasses import replace
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+    from bench.bench_ablation_ga import problems
+
+    probs = problems("elbow-flip", 6)[4:6]  # problems 4 and 5 of the bench's family
+    for i, (targets, _) in enumerate(probs):
+        with_pool = plan(targets, "right", seed=4 + i)
+        without = plan(targets, "right", seed=4 + i, config=replace(Ssga2Config(), init_uniform_share=0.0))
+        assert with_pool.mean_error_m < 1e-4
+        assert without.mean_error_m > 0.01 and without.fitness > 10 * with_pool.fitness
+
+
+def test_rounds_are_bounded_on_a_path_partly_out_of_reach():
+    """No configuration can reach its target, so the rounds stop at max_local_rounds, not at the budget."""
+    _, t = reachable_path("right", 10, np.random.default_rng(7003))
+    targets = t.mean(axis=0) + 2.0 * (t - t.mean(axis=0)) + np.array([0.08, 0.0, 0.0])
+    bounded = plan(targets, "right", seed=0)
+    unbounded = plan(targets, "right", seed=0, config=Ssga2Config(max_local_rounds=1000))
+    assert np.max(bounded.errors_m) > 0.01  # out of reach indeed
+    assert bounded.evaluations < 0.6 * unbounded.evaluations
+    assert bounded.fitness <= 1.05 * unbounded.fitness
+
+
+def test_max_local_rounds_below_local_rounds_is_refused():
+    from common.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="max_local_rounds"):
+        Ssga2Config(local_rounds=3, max_local_rounds=2)

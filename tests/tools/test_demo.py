@@ -25,10 +25,13 @@ def test_demo_ends_by_itself_with_a_report(first_demo):
     # Plain output speaks sentences, not raw event dumps.
     assert not re.search(r"\btrial trial=|\bnode=\d|quantisation_error=", out), out
     s = first_demo.summary
-    trials = _recorded_events(first_demo.recording, "trial")
+    recorded = _recorded_events(first_demo.recording, "trial")
+    # A known gesture answered in interaction is refined in the background: its trial is no gesture's result.
+    trials = [t for t in recorded if t.get("source") != "refine"]
     assert [(r["node"], r["fitness"], r["plan_ms"]) for r in s["trials"] if r["result"] == "trial"] == \
         [(t["node"], t["fitness"], t["plan_ms"]) for t in trials]
     assert s["timings"]["trials"] == len(trials) >= len(GESTURES)
+    assert s["timings"]["refinements"] == len(recorded) - len(trials)
     assert {r["gesture"] for r in s["recognition"]} >= set(GESTURES)
     ids = [f["id"] for f in s["figures"]]
     assert {"fig3", "fig4", "fig7", "fig8", "fig11"} <= set(ids)

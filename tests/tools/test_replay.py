@@ -33,14 +33,14 @@ def _names_by_frame(recording) -> dict[int, str]:
 
 
 def _mapping(events: list[dict], names: dict[int, str]) -> list[tuple[str, int]]:
-    """(gesture name, node) per trial, the gesture named by the frames of the gesture event before it."""
+    """(gesture name, node) per imitation trial, the gesture named by the frames of the gesture event before it."""
     out, shown = [], None
     for e in events:
         if e["type"] == "gesture":
             first, last = e["detail"]["frames"]
             c = collections.Counter(names[f] for f in range(first, last + 1) if f in names)
             shown = c.most_common(1)[0][0] if c else None
-        elif e["type"] == "trial":
+        elif e["type"] == "trial" and e["detail"].get("source") != "refine":  # not interaction's refinements
             out.append((shown, e["detail"]["node"]))
     return out
 
