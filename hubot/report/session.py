@@ -157,19 +157,34 @@ def episodes(s: Session) -> list[Episode]:
     refinement's trial is no gesture's result)."""
     gesture_at = _gesture_at(s)
     out: list[Episode] = []
+    by_frames: dict[tuple[int, int], Episode] = {}
+
+    def episode_of(d: dict) -> Episode | None:
+        """The gesture an event names by its frames (a gesture may wait while another is answered);
+        the latest one for events that name none (recordings made before they did)."""
+        frames = d.get("frames")
+        if isinstance(frames, list) and len(frames) >= 2:
+            return by_frames.get((int(frames[0]), int(frames[1])))
+        return out[-1] if out else None
+
     for t_ns, kind, d in s.events:
         if kind == "gesture":
             first, last = (d.get("frames") or [0, 0])[:2]
-            out.append(Episode(len(out), (int(first), int(last)), t_ns, d.get("behaviour", "?"),
-                               float(d.get("duration_s", 0.0)), _name_of(s, gesture_at, int(first), int(last))))
-        elif out and kind in RESULT_EVENTS and out[-1].result is None and not is_refinement(kind, d):
-            out[-1].result, out[-1].detail, out[-1].result_t_ns = kind, dict(d), t_ns
-        elif out and kind == "answering" and out[-1].result == "recognised" and out[-1].play_start_t_ns is None:
-            out[-1].play_start_t_ns = t_ns + int(float(d.get("approach_s", 0.0)) * 1e9)
-            out[-1].play_s = float(d.get("duration_s", out[-1].duration_s))
-            out[-1].delays_s = dict(zip(d.get("arms") or [], d.get("delays_s") or []))
-        elif out and kind in PLAYED_EVENTS and out[-1].played_t_ns is None and out[-1].result is not None:
-            ep = out[-1]
+            ep = Episode(len(out), (int(first), int(last)), t_ns, d.get("behaviour", "?"),
+                         float(d.get("duration_s", 0.0)), _name_of(s, gesture_at, int(first), int(last)))
+            out.append(ep)
+            by_frames[ep.frames] = ep
+            continue
+        ep = episode_of(d) if kind in (*RESULT_EVENTS, "answering", *PLAYED_EVENTS) else None
+        if ep is None:
+            continue
+        if kind in RESULT_EVENTS and ep.result is None and not is_refinement(kind, d):
+            ep.result, ep.detail, ep.result_t_ns = kind, dict(d), t_ns
+        elif kind == "answering" and ep.result == "recognised" and ep.play_start_t_ns is None:
+            ep.play_start_t_ns = t_ns + int(float(d.get("approach_s", 0.0)) * 1e9)
+            ep.play_s = float(d.get("duration_s", ep.duration_s))
+            ep.delays_s = dict(zip(d.get("arms") or [], d.get("delays_s") or []))
+        elif kind in PLAYED_EVENTS and ep.played_t_ns is None and ep.result is not None:
             ep.played_t_ns = t_ns
             if ep.play_start_t_ns is None and "duration_s" in d:  # a trial: the clip ended HOLD_END_S before this
                 ep.play_s = float(d["duration_s"])

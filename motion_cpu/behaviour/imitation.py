@@ -75,7 +75,8 @@ class ImitationBehaviour(FacingBehaviour):
         result = self.worker.learner.trial(gesture, self.arm, None if None in start else np.array(start))
         plan_ms = (time.monotonic() - t0) * 1000
         plan = result.plan
-        self.last_trial = trial_fields(result, plan_ms, "imitation")
+        frames = [gesture.first_frame, gesture.last_frame]  # which gesture: one may wait while this one runs
+        self.last_trial = trial_fields(result, plan_ms, "imitation") | {"frames": frames}
         self.ctx.emit("trial", **self.last_trial)
         learned = {"trial": result.trial_id, "node": result.node}
         if not alive():
@@ -91,7 +92,7 @@ class ImitationBehaviour(FacingBehaviour):
             return
         self.reproduced += 1
         played = self.worker.player.last_clips
-        self.ctx.emit("reproduced", trial=result.trial_id, node=result.node,
+        self.ctx.emit("reproduced", trial=result.trial_id, node=result.node, frames=frames,
                       duration_s=round(played[0].duration_s if played else clip.duration_s, 3),
                       slowdown=round(self.worker.player.last_slowdown, 3))
         if self.worker.waiting():

@@ -131,9 +131,10 @@ class InteractionBehaviour(FacingBehaviour):
         match, motion, ahead = self._recognise(gesture)
         t1 = time.perf_counter()
         qe = round(match.quantisation_error, 4)
+        frames = [gesture.first_frame, gesture.last_frame]  # which gesture each event is about
         if motion is None:
             self.unknown += 1
-            self.ctx.emit("unknown_gesture", nearest_node=match.node, quantisation_error=qe)
+            self.ctx.emit("unknown_gesture", nearest_node=match.node, quantisation_error=qe, frames=frames)
             self.suggest(Suggestion(BehaviourName.IMITATION,
                                     f"novel gesture (nearest node {match.node}, quantisation error {qe})",
                                     payload=gesture))
@@ -143,7 +144,8 @@ class InteractionBehaviour(FacingBehaviour):
         timing = answer_timing(motion, gesture.duration_s, self.cfg.answer_tempo_range)
         clip = timing.clip
         answer, clips = self.policy.clips(self.policy.choose(match.node), match.node, clip)
-        self.ctx.emit("recognised", node=match.node, quantisation_error=qe, arm=motion.arm, answer=answer)
+        self.ctx.emit("recognised", node=match.node, quantisation_error=qe, arm=motion.arm, answer=answer,
+                      frames=frames)
         if not alive():
             self.worker.skip(gesture, f"recognised as node {match.node}, not answered: the interaction ended first",
                              node=match.node)
@@ -151,7 +153,7 @@ class InteractionBehaviour(FacingBehaviour):
         end_s = self.worker.player.play(self.owner, clips, self.ctx.clock())
         t2 = time.perf_counter()
         self.worker.moving()
-        self.last_answer = {"node": match.node, "answer": answer,
+        self.last_answer = {"node": match.node, "answer": answer, "frames": frames,
                             "arms": [c.arm for c, _ in clips], "delays_s": [round(d * self.worker.player.last_slowdown, 3) for _, d in clips],
                             "duration_s": round(self._played_s(clip), 3),
                             "slowdown": round(self.worker.player.last_slowdown, 3),
@@ -171,7 +173,7 @@ class InteractionBehaviour(FacingBehaviour):
                              "while it played", node=match.node)
             return motion
         self.answered += 1
-        self.ctx.emit("answered", node=match.node, answer=answer)
+        self.ctx.emit("answered", node=match.node, answer=answer, frames=frames)
         return motion
 
     def _played_s(self, clip: Clip) -> float:

@@ -58,11 +58,17 @@ class Recorder:
             for e in self._events():
                 if e["type"] == "gesture":
                     first, last = e["detail"]["frames"]
-                    names = Counter(self.gesture_at.get(f) for f in range(first, last + 1)) - Counter({None: 10**9})
-                    shown = names.most_common(1)[0][0] if names else None
+                    shown = self._name((first, last))
                 elif e["type"] == kind:
-                    out.append((shown, e["detail"]))
+                    frames = e["detail"].get("frames")  # the gesture it is about (one may wait meanwhile)
+                    out.append((self._name(frames) if frames else shown, e["detail"]))
         return out
+
+    def _name(self, frames) -> str | None:
+        """The gesture the person drew over most of these camera frames."""
+        first, last = frames[:2]
+        names = Counter(self.gesture_at.get(f) for f in range(first, last + 1)) - Counter({None: 10**9})
+        return names.most_common(1)[0][0] if names else None
 
     def close(self) -> None:
         for s in self.subs:
@@ -112,7 +118,11 @@ def test_gestures_are_learned_stored_played_and_recognised_after_a_restart(tmp_p
                  if isinstance(f, proto.JointCommandFrame) and f.node_id == pitch]
     assert max(abs(q - NEUTRAL_POSE_RAD["r_shoulder_pitch"]) for q in commanded) > 0.3
     # Every trial the process announced is in the knowledge base, one committed transaction each.
+    # An answered gesture is refined in the background, so the knowledge base may hold trials committed
+    # after the recorder froze: what was announced is its first trials, in order.
     with KnowledgeBase(tmp_path) as kb:
-        trials = kb.trials()
-        assert [t.id for t in trials] == [d["trial"] for d in rec.of("trial")]
+        committed = [t.id for t in kb.trials()]
+        announced = [d["trial"] for d in rec.of("trial")]
+        assert committed[:len(announced)] == announced and len(committed) == len(set(committed)), \
+            (committed, announced)
         assert all(kb.node(n) is not None for ns in nodes.values() for n in ns)

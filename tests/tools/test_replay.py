@@ -33,7 +33,7 @@ def _names_by_frame(recording) -> dict[int, str]:
 
 
 def _mapping(events: list[dict], names: dict[int, str]) -> list[tuple[str, int]]:
-    """(gesture name, node) per imitation trial, the gesture named by the frames of the gesture event before it."""
+    """(gesture name, node) per imitation trial, the gesture named by the trial's frames (or the gesture event's before it)."""
     out, shown = [], None
     for e in events:
         if e["type"] == "gesture":
@@ -41,7 +41,13 @@ def _mapping(events: list[dict], names: dict[int, str]) -> list[tuple[str, int]]
             c = collections.Counter(names[f] for f in range(first, last + 1) if f in names)
             shown = c.most_common(1)[0][0] if c else None
         elif e["type"] == "trial" and e["detail"].get("source") != "refine":  # not interaction's refinements
-            out.append((shown, e["detail"]["node"]))
+            # A trial names its gesture's frames: a gesture cut while a trial ran waits and is the next trial.
+            first, last = e["detail"].get("frames") or (None, None)
+            if first is not None:
+                c = collections.Counter(names[f] for f in range(first, last + 1) if f in names)
+                out.append((c.most_common(1)[0][0] if c else None, e["detail"]["node"]))
+            else:
+                out.append((shown, e["detail"]["node"]))
     return out
 
 
