@@ -99,4 +99,11 @@ def test_a_replayed_session_gives_the_same_recognition(first_demo, tmp_path):
         session.close()
         for p in reversed(procs):
             p.interrupt()
-    assert replayed_map[:len(live_map)] == live_map
+    # Each gesture is learned on the same node. Which repetitions became trials may differ: one drawn
+    # while a trial runs waits, and a newer one replaces it, as the replay's pace decides.
+    def first_node(mapping):
+        out = {}
+        for name, node in mapping:
+            out.setdefault(name, node)
+        return out
+    assert first_node(replayed_map) == first_node(live_map), (live_map, replayed_map)
