@@ -93,6 +93,16 @@ def cmd_status(args: argparse.Namespace) -> int:
         print(f"motion   mode={m['mode']} behaviour={m['behaviour']} estop={str(m['estop']).lower()} "
               f"servos {m['servos_alive']}/{m['servos_total']} alive, "
               f"holding: {', '.join(n for n, j in m['joints'].items() if j['holding']) or 'none'}")
+        drives = {n: j for n, j in m["joints"].items() if "drive_state" in j}
+        if drives:  # can.protocol = cia402: each drive's CiA 402 state, grouped, and any EMCY
+            by_state: dict[str, list[str]] = {}
+            for n, j in drives.items():
+                by_state.setdefault(j["drive_state"] or "not heard", []).append(n)
+            print("drives   " + "; ".join(f"{state}: {', '.join(names) if len(names) < len(drives) else 'all'}"
+                                          for state, names in by_state.items()))
+            emcy = [f"{n} {j['last_emcy']}" for n, j in drives.items() if j.get("last_emcy")]
+            if emcy:
+                print(f"drives   last EMCY: {', '.join(emcy)}")
     s = st.get("sim")
     if s:
         print(f"sim      t={s['sim_time_s']:.1f}s rtf={s['real_time_factor']:.2f} estop={str(s['estop']).lower()} "

@@ -85,7 +85,8 @@ class Motion:
         self.safety = Safety(resume_after_s=cfg.behaviour.resume_after_s,
                              safe_hold_quiet_s=cfg.behaviour.safe_hold_quiet_s, emit=self.emit)
         stack.callback(self.safety.close)
-        self.driver = ServoDriver(self.bus, cfg.can, self.arbiter, emit=self.emit, safety=self.safety).start()
+        self.driver = ServoDriver(self.bus, cfg.can, self.arbiter, emit=self.emit, safety=self.safety,
+                                  cia402=cfg.cia402).start()
         stack.callback(self.driver.close)
         if cfg.motion.head_pose_rate_hz > 0:
             head = HeadPosePublisher(self.session, self.keys.motion_head, self.driver.head_pose,

@@ -14,6 +14,7 @@ from common.cli.flags import add_common_flags
 from common.cli.process import beat, load_or_die, run_process
 from common.config import Config
 from common.can.bus import open_bus
+from common.can.protocol import WHEEL_FRAME_IDS
 from common.can.io import Every, FixedRateLoop, Receiver, Sender
 from common.joints import JOINTS
 from common.keys import KeySpace
@@ -40,9 +41,16 @@ class Sim:
         if cfg.sim.camera_enabled:
             from sim.world import World  # the room, the person and the head camera
             self.world = World(self.client, self.robot, cfg.sim, cfg.camera.hfov_deg)
-        self.bank = ServoBank(cfg.can.watchdog_timeout_ms / 1000.0)
+        cia402 = cfg.can.protocol == "cia402"
+        self.bank = ServoBank(cfg.can.watchdog_timeout_ms / 1000.0, wheels_only=cia402)
         self.bus = open_bus(cfg.can)
         stack.callback(self.bus.shutdown)
+        #: The joints as CiA 402 drives (``can.protocol = cia402``); the wheels stay in ``bank``.
+        self.drives = None
+        if cia402:
+            from sim.cia402_drive import Cia402DriveBank
+            self.drives = Cia402DriveBank(self.bus, cfg.cia402.counts_per_rad, now_s=time.monotonic())
+            stack.callback(self.drives.close)
         self.session = open_session(cfg.zenoh)
         stack.callback(self.session.close)
         self.token = self.session.liveliness().declare_token(self.keys.alive("sim"))
@@ -50,20 +58,32 @@ class Sim:
         self.camera_pub = self.session.declare_publisher(self.keys.sim_camera)
         self.queryable = self.session.declare_queryable(self.keys.sim_state, self._on_state_query)
         self.tx = Sender(self.bus, "sim-tx")
-        self.rx = Receiver(self.bus, self.bank.handle, "sim-rx")
+        self.rx = Receiver(self.bus, self._handle, "sim-rx")
         stack.callback(self.rx.stop)
         self.sim_time_s = 0.0
         self.camera_frames = 0
         self.rtf = 1.0
         self.last_truth: dict = {}
 
+    def _handle(self, msg, now_s: float) -> None:
+        """A frame to the CiA 402 drives or to the Hubot servos, by its ID (docs/can.md, "ID plan")."""
+        if self.drives is not None and msg.arbitration_id not in WHEEL_FRAME_IDS:
+            self.drives.handle(msg, now_s)
+        else:
+            self.bank.handle(msg, now_s)
+
     def _on_state_query(self, query) -> None:
         c = self.bank.counters
+        servos, can_report, rejected = self.bank.summary(), self.bank.bus_report(), c.rejected + c.refused
+        if self.drives is not None:
+            servos.update(self.drives.summary())
+            can_report = dict(can_report, cia402=self.drives.bus_report())
+            rejected += self.drives.counters.rejected
         state = SimState(sim_time_s=round(self.sim_time_s, 4), real_time_factor=round(self.rtf, 3),
-                         estop=self.bank.estop, servos=self.bank.summary(), rejected_frames=c.rejected + c.refused,
+                         estop=self.bank.estop, servos=servos, rejected_frames=rejected,
                          frames_received=c.frames, camera_frames=self.camera_frames,
                          scene=dict(self.world.describe() if self.world else {}, base=self.robot.base_pose(),
-                                    can=self.bank.bus_report()), stamp=time.time())
+                                    can=can_report), stamp=time.time())
         query.reply(self.keys.sim_state, state.encode())
 
     def run(self) -> None:
@@ -81,7 +101,11 @@ class Sim:
             beat()  # the service manager's watchdog: fed while this loop runs
             pos, vel = self.robot.read()
             self.bank.tick(now, pos)
-            target, vmax = self.bank.setpoints()
+            if self.drives is not None:
+                self.drives.tick(now, pos)
+                target, vmax = self.drives.setpoints()
+            else:
+                target, vmax = self.bank.setpoints()
             self.robot.command(target, vmax)
             self.robot.command_wheels(self.bank.wheel_setpoints())
             if self.world is not None:

@@ -63,8 +63,12 @@ class BankCounters:
 class ServoBank:
     """All servo nodes; ``handle`` takes frames from the bus, ``tick`` runs the watchdogs."""
 
-    def __init__(self, watchdog_timeout_s: float, session_timeout_s: float = SESSION_TIMEOUT_S) -> None:
+    def __init__(self, watchdog_timeout_s: float, session_timeout_s: float = SESSION_TIMEOUT_S,
+                 wheels_only: bool = False) -> None:
+        """``wheels_only``: the joints are CiA 402 drives elsewhere (``sim/cia402_drive.py``); only the wheels
+        speak the Hubot protocol, send states and heartbeats here."""
         self.watchdog_timeout_s = watchdog_timeout_s
+        self.wheels_only = wheels_only
         self.session_timeout_s = session_timeout_s
         self.nodes: dict[int, ServoNode] = {}
         for j in JOINTS:
@@ -219,7 +223,7 @@ class ServoBank:
         out = []
         with self._lock:
             for i, nid in enumerate(self.order):
-                if only is not None and nid not in only:
+                if (only is not None and nid not in only) or self.wheels_only:
                     continue
                 node = self.nodes[nid]
                 node.state_counter += 1
@@ -246,6 +250,8 @@ class ServoBank:
         out = []
         with self._lock:
             for nid, node in self.nodes.items():
+                if self.wheels_only and not node.wheel:
+                    continue
                 node.hb_counter += 1
                 state = (proto.HB_ESTOP if self.estop else
                          proto.HB_WATCHDOG_HOLD if node.watchdog_hold else proto.HB_OPERATIONAL)

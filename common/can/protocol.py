@@ -27,6 +27,10 @@ HEARTBEAT_BASE = 0x700
 #: Every node on the bus: the joint servos and the two wheels.
 BUS_NODES: dict[int, Joint] = {j.node_id: j for j in (*JOINTS, *WHEELS)}
 WHEEL_NODES = frozenset(w.node_id for w in WHEELS)
+#: With ``can.protocol = cia402`` the joints are CiA 402 drives (``common/can/cia402``); the Hubot protocol
+#: keeps these IDs: the EStop and the wheels' (nodes 13 and 14, which no CANopen node on the bus may take).
+WHEEL_FRAME_IDS = frozenset({ESTOP_ID} | {base + n for n in WHEEL_NODES
+                                          for base in (STATE_BASE, COMMAND_BASE, HEARTBEAT_BASE)})
 #: Session 0 means "none": a controller never uses it and a servo never adopts it.
 NO_SESSION = 0
 

@@ -24,13 +24,16 @@ class Cia402Config:
     #: The master's heartbeat period (ms), sent from its command loop, so a stalled loop stops beating.
     master_heartbeat_ms: int = 20
     #: The drives' heartbeat consumer time (0x1016, ms): no master heartbeat for this long -> quick stop.
-    consumer_heartbeat_ms: int = 60
+    #: 4.5 master heartbeats: a stall of the motion process, the bridge or the sim shorter than that is
+    #: ridden out; longer, the arm stops.
+    consumer_heartbeat_ms: int = 90
     #: The drives' own heartbeat period (0x1017, ms).
     drive_heartbeat_ms: int = 100
     #: A drive with no TPDO and no heartbeat for this long is reported lost (ms).
     drive_lost_ms: int = 300
-    #: TPDO2 (velocity actual) goes out on every n-th SYNC (its transmission type, 1..240).
-    velocity_every_n_sync: int = 1
+    #: TPDO2 (velocity actual) goes out on every n-th SYNC (its transmission type, 1..240): 10 Hz at the
+    #: default rate. The controller commands positions and reads velocities only for the state it reports.
+    velocity_every_n_sync: int = 10
     #: Drive counts per radian, one per joint in common.joints.JOINTS order (head_pan .. l_gripper).
     counts_per_rad: list[float] = field(default_factory=lambda: [DEFAULT_COUNTS_PER_RAD] * len(JOINTS))
     #: Following error window (0x6065, rad): a joint this far behind its set-point for 0x6066 faults; 0 = off.

@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 from common.config import _fields as f
 
 CAN_INTERFACES = ("socketcan", "remote", "virtual")
+#: ``can.protocol``: hubot (common/can/hubot.dbc on every node) or cia402 (the joints as CiA 402 drives).
+CAN_PROTOCOLS = ("hubot", "cia402")
 ENDPOINT_PROTOCOLS = ("tcp", "udp", "tls", "quic", "unixsock-stream")
 WILDCARD_HELP = "a wildcard address (all interfaces) is not allowed; name the interface's address (e.g. 127.0.0.1)"
 
@@ -137,6 +139,9 @@ class CanConfig:
     bridge_token_file: str = "~/.local/state/hubot/canbus.token"
     #: WebSocket Origins the bridge accepts besides none (a browser page must be listed here to connect).
     bridge_allowed_origins: list[str] = field(default_factory=list)
+    #: The joints' servo protocol: hubot (common/can/hubot.dbc) or cia402 (CiA 402 drives over CANopen;
+    #: the wheels stay on the Hubot protocol). The sim and the motion process must agree.
+    protocol: str = "hubot"
     command_rate_hz: float = 100.0
     state_rate_hz: float = 50.0
     heartbeat_rate_hz: float = 10.0
@@ -148,6 +153,7 @@ class CanConfig:
     def __post_init__(self) -> None:
         s = "can"
         f.choice(s, "interface", self.interface, CAN_INTERFACES)
+        f.choice(s, "protocol", self.protocol, CAN_PROTOCOLS)
         f.text(s, "channel", self.channel)
         if not isinstance(self.bridge_host, str) or is_wildcard_host(self.bridge_host):
             f.fail(s, "bridge_host", self.bridge_host, "a wildcard or empty address is not allowed: the bridge carries "

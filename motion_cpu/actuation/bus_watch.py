@@ -71,6 +71,11 @@ class JointHealth:
     #: State frames in a row that follow each other in counter and position (whoever sent them).
     consistent_run: int = 0
     last_frame: tuple[float, float] | None = None
+    #: A CiA 402 drive's state (``can.protocol = cia402``): its name, whether it is in Operation Enabled and
+    #: its last EMCY code; None/False on the Hubot protocol.
+    drive_state: str | None = None
+    drive_enabled: bool = False
+    last_emcy: str | None = None
 
     def alive(self, now_s: float, timeout_s: float) -> bool:
         return self.last_heartbeat_s is not None and now_s - self.last_heartbeat_s <= timeout_s

@@ -6,7 +6,9 @@ driver never receives its own frames, so any controller frame it sees is foreign
 counted, raised as an event and latches the e-stop on every servo (an attack: only the
 operator releases it); a forged state puts the driver in a safe hold (the measured pose).
 Both are decided by :class:`~motion_cpu.actuation.safety.Safety`. After any pause the
-limiter restarts from the measured pose, so nothing jumps. See docs/can.md.
+limiter restarts from the measured pose, so nothing jumps. With ``can.protocol = cia402`` the
+joints' frames go through :class:`~motion_cpu.actuation.cia402_joints.Cia402Joints` (CiA 402
+drives; the wheels stay here on the Hubot protocol). See docs/can.md.
 """
 from __future__ import annotations
 
@@ -23,12 +25,14 @@ import numpy as np
 
 from common.can import protocol as proto
 from common.can.io import FixedRateLoop, Receiver, Sender
+from common.config.cia402 import Cia402Config
 from common.config.network import CanConfig
 from common.errors import CanFrameError
 from common.joints import BY_NAME, JOINTS, NEUTRAL_POSE_RAD, WHEELS
 from common.ratelimit import RateLimitedLog
 from motion_cpu.actuation import bus_watch as bw
 from motion_cpu.actuation.bus_watch import EventLimiter, JointHealth
+from motion_cpu.actuation.cia402_joints import Cia402Joints
 from motion_cpu.actuation.limiter import JointLimiter
 from motion_cpu.actuation.safety import BUS, OPERATOR, Safety
 
@@ -52,7 +56,8 @@ class ServoDriver:
 
     def __init__(self, bus: can.BusABC, cfg: CanConfig, source: TrajectorySource, *,
                  emit: bw.Emit | None = None, session: int | None = None,
-                 clock: Callable[[], float] = time.monotonic, safety: Safety | None = None) -> None:
+                 clock: Callable[[], float] = time.monotonic, safety: Safety | None = None,
+                 cia402: Cia402Config | None = None) -> None:
         self.bus, self.cfg = bus, cfg
         self.clock = clock
         self._source = source
@@ -102,10 +107,17 @@ class ServoDriver:
         self._stop = threading.Event()
         self._rx: Receiver | None = None
         self._tx_thread = threading.Thread(target=self._tx_loop, name="servo-tx", daemon=True)
+        #: The joints' CiA 402 drives (``can.protocol = cia402``); None: every node speaks the Hubot protocol.
+        self.drives: Cia402Joints | None = None
+        if cfg.protocol == "cia402":
+            self.drives = Cia402Joints(bus, cia402 or Cia402Config(), cfg.command_rate_hz, self.safety,
+                                       self.events, self._foreign_on_drives)
 
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> "ServoDriver":
         self._rx = Receiver(self.bus, self.handle, "servo-rx")
+        if self.drives is not None:
+            self.drives.start()
         self._tx_thread.start()
         return self
 
@@ -114,6 +126,8 @@ class ServoDriver:
         self._stop.set()
         if self._tx_thread.is_alive():
             self._tx_thread.join(timeout=2.0)
+        if self.drives is not None:
+            self.drives.close()
         if self._rx is not None:
             self._rx.stop()
 
@@ -159,7 +173,12 @@ class ServoDriver:
         return self.safety.release()
 
     def _send_engage(self) -> None:
-        """The EStop frame (the safety has closed the gate already: no command frame follows it)."""
+        """The EStop frame (the safety has closed the gate already: no command frame follows it).
+
+        CiA 402 drives get their quick stop first (controlwords and a SYNC), then the Hubot EStop for the wheels.
+        """
+        if self.drives is not None:
+            self.drives.quick_stop()
         self._tx.send(proto.encode_estop(True, next(self._estop_counter), session=self.session))
         self._last_estop_s = self.clock()
 
@@ -175,6 +194,8 @@ class ServoDriver:
                 self._reseed_everything_locked()
                 self._released_s = now
             self._tx.send(proto.encode_estop(False, next(self._estop_counter), session=self.session))
+            if self.drives is not None:
+                self.drives.release()  # fault reset and re-enable at the measured position
             unlatch()
             self._last_ok_send_s = None
         log.warning("e-stop released: the limiter restarts from the measured pose")
@@ -212,10 +233,15 @@ class ServoDriver:
 
     def _cycle(self, now_s: float, gap_s: float, sample_s: float) -> None:
         """One command cycle: liveness, re-seeding, source (at ``sample_s``), limiter, clamp, one frame per node."""
+        if self.drives is not None:
+            with self._lock:
+                self.drives.refresh(self.health)
         self._liveness(now_s)
         self.safety.tick(now_s)
         if self.safety.latched:
             self._last_ok_send_s = None
+            if self.drives is not None:
+                self.drives.idle(now_s)
             if now_s - self._last_estop_s >= 1.0 / self.cfg.heartbeat_rate_hz:
                 self._tx.send(proto.encode_estop(True, next(self._estop_counter), session=self.session))
                 self._last_estop_s = now_s  # repeat the latch so a servo that rebooted hears it
@@ -232,6 +258,7 @@ class ServoDriver:
         wanted = {} if holding else self._wanted(sample_s)
         self._counter = (self._counter + 1) & 0xFF
         attempted = sent = 0
+        drive_targets: dict[str, float] = {}
         for j in ALL:
             h = self.health[j.node_id]
             if not self._streamable(h):
@@ -248,6 +275,9 @@ class ServoDriver:
                 self.rejected_targets += 1
                 self._rlog.warning("limiter", "limiter gave %s=%r; keeping the last command", j.name, value)
                 value = self.sent[j.name]
+            if self.drives is not None and not h.wheel:
+                drive_targets[j.name] = j.clamp(value)  # sent below, as RPDOs before this period's SYNC
+                continue
             if h.wheel:
                 value = max(-j.max_velocity_rad_s, min(j.max_velocity_rad_s, value))
                 msg = proto.encode_wheel_command(j.node_id, value, self._counter, session=self.session)
@@ -257,6 +287,11 @@ class ServoDriver:
             if self._tx.send(msg, allow=self._commands_allowed):
                 self.sent[j.name] = value
                 sent += 1
+        if self.drives is not None:
+            taken = self.drives.command(drive_targets if self._commands_allowed() else {}, now_s)
+            if taken:
+                self.sent.update(drive_targets)
+                sent += taken
         if sent:
             self._last_ok_send_s = now_s
         elif not attempted:
@@ -272,6 +307,8 @@ class ServoDriver:
         A (re)start also needs a run of consistent state frames, so a flood of forged states
         cannot choose the pose the limiter starts from.
         """
+        if self.drives is not None and not h.wheel:  # a drive streams once it reports Operation Enabled
+            return h.alive_flag and h.position_rad is not None and h.drive_enabled
         return (h.alive_flag and (h.wheel or h.position_rad is not None) and not h.estop_latched
                 and (h.streaming or bw.trusted(h)))
 
@@ -334,6 +371,9 @@ class ServoDriver:
     # -- the feedback path ------------------------------------------------------------------------
     def handle(self, msg: can.Message, now_s: float) -> None:
         """Take one frame from the bus: update health, or flag a foreign or forged frame."""
+        if self.drives is not None and self.drives.owns(msg.arbitration_id):
+            self.drives.handle(msg, now_s)
+            return
         try:
             frame = proto.decode(msg)
         except CanFrameError as err:
@@ -370,6 +410,14 @@ class ServoDriver:
             self.foreign_frames[kind] += 1
             counts = dict(self.foreign_frames)
         self.events("foreign_frame", frame=kind, foreign_frames=counts, **detail)
+
+    def _foreign_on_drives(self, kind: str, reason: str) -> None:
+        """A frame on the CiA 402 master's own COB-IDs (RPDO, SYNC, NMT, SDO request): an attack."""
+        self.safety.attack(f"foreign {kind}", reason)
+        with self._lock:
+            self.foreign_frames[kind] = self.foreign_frames.get(kind, 0) + 1
+            counts = dict(self.foreign_frames)
+        self.events("foreign_frame", frame=kind, foreign_frames=counts)
 
     def _heartbeat(self, frame: proto.HeartbeatFrame, now_s: float) -> None:
         with self._lock:
@@ -475,6 +523,8 @@ class ServoDriver:
                          "velocity_rad_s": None if h.velocity_rad_s is None else round(h.velocity_rad_s, 3),
                          "holding": h.watchdog_hold, "estop": h.estop_latched, "clamped": h.clamped,
                          "alive": h.alive(now_s, self.heartbeat_timeout_s), "heartbeat": h.heartbeat_state}
+                if h.drive_state is not None or (self.drives is not None and not h.wheel):
+                    entry["drive_state"], entry["last_emcy"] = h.drive_state, h.last_emcy
                 if h.wheel:
                     entry["target_rad_s"] = round(self.sent[j.name], 4)
                 else:
@@ -493,7 +543,8 @@ class ServoDriver:
                     "rejected_targets": self.rejected_targets, "send_errors": self._tx.errors,
                     "reseeds": self.reseeds, "lost": sorted(h.name for h in self.health.values()
                                                             if h.ever_alive and not h.alive_flag),
-                    "command_loop": self.loop_report()}
+                    "command_loop": self.loop_report(), "protocol": self.cfg.protocol,
+                    **({"cia402": self.drives.report()} if self.drives is not None else {})}
 
     def loop_report(self) -> dict[str, float | int | None]:
         """The command loop's timing over its last ``LOOP_STATS_TICKS`` ticks (ms): tick gaps and lateness."""

@@ -101,7 +101,8 @@ class TestServoChainVirtual:
         # The trajectory generator takes the pan to its limit within the joint's speed, then stays there.
         wait_for(lambda: abs(driver.sent["head_pan"] - pan.upper_rad) < 1e-4, 10, "head_pan at its limit (to 1e-4 rad)")
         assert driver.sent["head_pan"] <= pan.upper_rad  # the sender clamps: never past the limit
-        assert host.bank.setpoints()[0][0] == pytest.approx(pan.upper_rad, abs=1e-4)  # and the servo agrees
+        # and the servo agrees, once the frame has crossed the bus (a bridge hop on a loaded machine)
+        wait_for(lambda: abs(host.bank.setpoints()[0][0] - pan.upper_rad) < 1e-4, 10, "the servo's set-point at the limit")
         assert driver.sent["l_elbow"] == pytest.approx(NEUTRAL_POSE_RAD["l_elbow"])  # NaN kept the last good target
         assert driver.rejected_targets >= 5
 

@@ -11,6 +11,7 @@ with the same table (``states``) as the sim's drives.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import threading
@@ -35,11 +36,23 @@ from common.joints import JOINTS, Joint
 from common.ratelimit import RateLimitedLog
 
 log = logging.getLogger(__name__)
+# canopen logs every PDO mapping step at INFO and an unanswered SDO at ERROR; this module says both once, plainly.
+logging.getLogger("canopen").setLevel(logging.WARNING)
+logging.getLogger("canopen.sdo.client").setLevel(logging.CRITICAL)
 
 #: Fault reset edges a release (or start) allows per drive; a drive still in Fault after them stays there.
 FAULT_RESET_ATTEMPTS = 3
 #: SDO configuration runs on this many drives at a time (each drive has its own SDO channel).
 CONFIG_WORKERS = 4
+#: The background bring-up looks for drives to set up this often (s); retries a heard drive that failed
+#: after BRING_UP_RETRY_S, and probes a drive never heard every BRING_UP_PROBE_S.
+BRING_UP_POLL_S = 0.2
+BRING_UP_RETRY_S = 1.0
+BRING_UP_PROBE_S = 5.0
+#: Heartbeat NMT states that mean the drive rebooted and lost its set-up: boot-up, pre-operational.
+REBOOTED_NMT_STATES = (0x00, 0x7F)
+#: A pre-operational heartbeat this soon after the start was sent before the drive heard it (s).
+START_SETTLE_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -78,15 +91,22 @@ class _Drive:
     resets_left: int = 0
     last_emcy: EmcyEvent | None = None
     lost: bool = False
+    #: Set up by SDO and started (NMT operational); cleared when its heartbeat says it rebooted.
+    configured: bool = False
+    #: When the bring-up may next try to set it up (monotonic s).
+    next_try_s: float = 0.0
+    #: When it was last started (NMT operational, monotonic s).
+    started_s: float | None = None
 
 
 class Cia402Master:
     """The joints' CiA 402 drives on one python-can bus (the bus stays the caller's to shut down)."""
 
     def __init__(self, bus: can.BusABC, cfg: Cia402Config, *, on_emcy: Callable[[EmcyEvent], None] | None = None,
+                 on_foreign: Callable[[int, str], None] | None = None,
                  joints: Sequence[Joint] = JOINTS, eds_path: str | Path = ob.EDS_PATH,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        self.bus, self.cfg, self.on_emcy, self.clock = bus, cfg, on_emcy, clock
+        self.bus, self.cfg, self.on_emcy, self.on_foreign, self.clock = bus, cfg, on_emcy, on_foreign, clock
         self.period_s = 1.0 / cfg.sync_rate_hz
         self.network = canopen.Network(bus)  # no notifier of its own: frames come in through handle()
         self.drives: list[_Drive] = []
@@ -98,19 +118,23 @@ class Cia402Master:
             node.tpdo[1].add_callback(lambda m, d=d: self._on_tpdo1(d, m))
             node.tpdo[2].add_callback(lambda m, d=d: self._on_tpdo2(d, m))
             node.emcy.add_callback(lambda e, d=d: self._on_emcy(d, e))
-            node.nmt.add_heartbeat_callback(lambda state, d=d: self._on_heartbeat(d))
+            node.nmt.add_heartbeat_callback(lambda state, d=d: self._on_heartbeat(d, state))
             self.drives.append(d)
         self.by_name = {d.joint.name: d for d in self.drives}
         self._routes = self._build_routes()
         self._cond = threading.Condition()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._bring_up_thread: threading.Thread | None = None
+        self._heartbeat = Every(1000.0 / cfg.master_heartbeat_ms, clock())
         self._rx: Receiver | None = None
         self._closed = False
         self._rlog = RateLimitedLog(log, period_s=5.0)
         self.frames = self.rejected = self.foreign = self.ignored = 0
         self.rejected_targets = self.send_errors = self.cycles = 0
         self.reasons: dict[str, int] = {}
+        #: Quick-stopped by the caller: a drive brought up meanwhile starts in Quick Stop too.
+        self._stopped = False
 
     # -- life cycle ------------------------------------------------------------------------------
     def start(self) -> Cia402Master:
@@ -126,8 +150,9 @@ class Cia402Master:
                     pass
             with self._cond:
                 for d in self.drives:
-                    d.goal, d.resets_left = State.OPERATION_ENABLED, FAULT_RESET_ATTEMPTS
+                    d.goal, d.resets_left, d.configured = State.OPERATION_ENABLED, FAULT_RESET_ATTEMPTS, True
             for d in self.drives:
+                d.started_s = time.monotonic()
                 d.node.nmt.state = "OPERATIONAL"
             self._thread = threading.Thread(target=self._run, name="cia402-cycle", daemon=True)
             self._thread.start()
@@ -140,6 +165,50 @@ class Cia402Master:
             raise
         log.info("CiA 402: %d drives in Operation Enabled (SYNC %.0f Hz)", len(self.drives), self.cfg.sync_rate_hz)
         return self
+
+    def start_in_background(self) -> Cia402Master:
+        """Bring the drives up as they appear, for a caller that owns the command loop and the receiver.
+
+        Returns at once. The caller hands every frame for the drives to :meth:`handle` and calls
+        :meth:`cycle` once per command period; a bring-up thread sets up by SDO each drive it hears
+        (and every few seconds one it does not), starts it and lets the cycle enable it. A drive
+        whose heartbeat says it rebooted (boot-up or pre-operational) is set up again, so a drive,
+        or the whole sim, may start before or after the motion process.
+        """
+        with self._cond:
+            for d in self.drives:
+                d.goal = State.OPERATION_ENABLED
+        self._bring_up_thread = threading.Thread(target=self._bring_up_loop, name="cia402-bring-up", daemon=True)
+        self._bring_up_thread.start()
+        return self
+
+    def _bring_up_loop(self) -> None:
+        with ThreadPoolExecutor(max_workers=CONFIG_WORKERS, thread_name_prefix="cia402-sdo") as pool:
+            while not self._stop.wait(BRING_UP_POLL_S):
+                now = time.monotonic()
+                with self._cond:
+                    due = [d for d in self.drives if not d.configured and now >= d.next_try_s]
+                    for d in due:  # a silent drive is probed now and then; one heard is set up at once
+                        d.next_try_s = now + (BRING_UP_RETRY_S if d.last_heartbeat_s is not None
+                                              else BRING_UP_PROBE_S)
+                if not due:
+                    continue
+                for d, err in zip(due, pool.map(self._try_bring_up, due)):
+                    if err is not None:
+                        self._rlog.warning(f"bring-up {d.joint.name}", "CiA 402: %s; trying again", err)
+
+    def _try_bring_up(self, d: _Drive) -> Cia402Error | None:
+        try:
+            self._configure(d)
+        except Cia402Error as err:
+            return err
+        if self._stop.is_set():
+            return None
+        with self._cond:
+            d.configured, d.resets_left, d.started_s = True, FAULT_RESET_ATTEMPTS, time.monotonic()
+            d.goal = State.QUICK_STOP_ACTIVE if self._stopped else State.OPERATION_ENABLED
+        d.node.nmt.state = "OPERATIONAL"
+        return None
 
     def close(self, quick_stop: bool = True) -> None:
         """Stop the command loop (joined with a deadline) and the receiver; idempotent.
@@ -156,7 +225,9 @@ class Cia402Master:
             self._thread.join(2.0)
             if self._thread.is_alive():
                 log.error("CiA 402 command loop did not stop within 2 s")
-        if quick_stop and self._thread is not None:
+        if self._bring_up_thread is not None:
+            self._bring_up_thread.join(2.0 * self.cfg.sdo_timeout_s + 1.0)
+        if quick_stop and (self._thread is not None or self._bring_up_thread is not None):
             self._quick_stop_now()
         if self._rx is not None:
             self._rx.stop()
@@ -238,7 +309,10 @@ class Cia402Master:
             return
         if problem is None and kind == "own":
             self.foreign += 1
-            problem = "a frame on one of the master's own COB-IDs (another sender)"
+            self._reject("a frame on one of the master's own COB-IDs (another sender)", cid)
+            if self.on_foreign is not None:
+                self.on_foreign(cid, self._own_kind(cid))
+            return
         elif problem is None and len(msg.data) != length:
             problem = f"{kind} with {len(msg.data)} bytes ({length})"
         elif problem is None and kind == "heartbeat" and (msg.data[0] & 0x7F) not in ob.HEARTBEAT_STATES:
@@ -247,6 +321,19 @@ class Cia402Master:
             self._reject(problem, cid)
             return
         self.network.notify(cid, bytearray(msg.data), now_s)
+
+    def owns(self, arbitration_id: int) -> bool:
+        """True for a COB-ID this master sends or listens to (the NMT, SYNC and every drive's)."""
+        return arbitration_id in self._routes
+
+    def _own_kind(self, cid: int) -> str:
+        if cid == ob.NMT_ID:
+            return "NMT"
+        if cid == ob.SYNC_ID:
+            return "SYNC"
+        if cid == ob.HEARTBEAT_BASE + self.cfg.master_node_id:
+            return "master heartbeat"
+        return "RPDO1" if ob.RPDO1_BASE < cid <= ob.RPDO1_BASE + 0x7F else "SDO request"
 
     def _reject(self, reason: str, cid: int) -> None:
         self.rejected += 1
@@ -270,9 +357,15 @@ class Cia402Master:
         with self._cond:
             d.velocity_rad_s = m[ob.VELOCITY_ACTUAL].raw / d.counts_per_rad
 
-    def _on_heartbeat(self, d: _Drive) -> None:
+    def _on_heartbeat(self, d: _Drive, nmt_state: int) -> None:
         with self._cond:
             d.last_heartbeat_s = d.node.nmt.timestamp
+            settled = d.started_s is None or time.monotonic() - d.started_s > START_SETTLE_S
+            if d.configured and (nmt_state == 0x00 or (nmt_state in REBOOTED_NMT_STATES and settled)):
+                # It rebooted (power, reset node, a restarted sim): its set-up is gone, the bring-up redoes it.
+                d.configured, d.state, d.statusword, d.next_try_s = False, None, None, 0.0
+                log.warning("drive %s (node %d) rebooted (heartbeat: %s): setting it up again", d.joint.name,
+                            d.joint.node_id, ob.HEARTBEAT_STATES.get(nmt_state, nmt_state))
 
     def _on_emcy(self, d: _Drive, e: EmcyError) -> None:
         event = EmcyEvent(d.joint.node_id, d.joint.name, e.code, e.register, bytes(e.data), e.timestamp)
@@ -289,19 +382,23 @@ class Cia402Master:
 
     # -- the command loop -----------------------------------------------------------------------------
     def _run(self) -> None:
-        heartbeat = Every(1000.0 / self.cfg.master_heartbeat_ms, self.clock())
         try:
             for now in FixedRateLoop(self.cfg.sync_rate_hz, self._stop, clock=self.clock):
-                with self._cond:
-                    for d in self.drives:
-                        self._command(d, now)
-                    self._send("SYNC", self.network.sync.transmit)
-                    self.cycles += 1
-                if heartbeat.due(now):
-                    self._send("heartbeat", lambda: self.network.send_message(
-                        ob.HEARTBEAT_BASE + self.cfg.master_node_id, bytes([ob.NMT_OPERATIONAL])))
+                self.cycle(now)
         except Exception:  # a broken loop must stop beating: the drives then quick-stop on their consumer time
             log.exception("CiA 402 command loop failed; its heartbeat stops, the drives will quick-stop")
+
+    def cycle(self, now_s: float) -> None:
+        """One command period: each started drive's RPDO1, then SYNC, and the master's heartbeat when due."""
+        with self._cond:
+            for d in self.drives:
+                if d.configured:
+                    self._command(d, now_s)
+            self._send("SYNC", self.network.sync.transmit)
+            self.cycles += 1
+        if self._heartbeat.due(now_s):
+            self._send("heartbeat", lambda: self.network.send_message(
+                ob.HEARTBEAT_BASE + self.cfg.master_node_id, bytes([ob.NMT_OPERATIONAL])))
 
     def _command(self, d: _Drive, now_s: float) -> None:
         """Build and send one drive's RPDO1 for this cycle (under the lock)."""
@@ -351,9 +448,11 @@ class Cia402Master:
 
     def _quick_stop_now(self) -> None:
         with self._cond:
+            self._stopped = True
             for d in self.drives:
                 d.goal, d.want_rad = State.QUICK_STOP_ACTIVE, None
-                self._command(d, self.clock())
+                if d.configured:
+                    self._command(d, self.clock())
             self._send("SYNC", self.network.sync.transmit)  # the quick stop takes effect now, not a cycle later
 
     # -- the controller's side ------------------------------------------------------------------------
@@ -387,6 +486,7 @@ class Cia402Master:
         Returns at once; ``wait_states(State.OPERATION_ENABLED, ...)`` waits for the drives.
         """
         with self._cond:
+            self._stopped = False
             for d in self.drives:
                 d.goal, d.want_rad = State.OPERATION_ENABLED, None
                 if d.state in (None, State.FAULT, State.FAULT_REACTION_ACTIVE):
@@ -411,6 +511,11 @@ class Cia402Master:
                     raise Cia402Error(f"{len(behind)} drive(s) not in {state.value} after {timeout_s:g} s: {detail}")
                 self._cond.wait(min(left, 0.1))
 
+    def snapshot(self) -> list[_Drive]:
+        """A copy of every drive's record, taken under the lock (for a caller's own bookkeeping)."""
+        with self._cond:
+            return [dataclasses.replace(d) for d in self.drives]
+
     def states(self) -> dict[str, State | None]:
         with self._cond:
             return {d.joint.name: d.state for d in self.drives}
@@ -433,6 +538,7 @@ class Cia402Master:
         """The whole picture: each drive's state, position, liveness and last EMCY; frame counters."""
         with self._cond:
             drives = {d.joint.name: {"node": d.joint.node_id, "state": d.state.value if d.state else None,
+                                     "configured": d.configured,
                                      "statusword": None if d.statusword is None else f"0x{d.statusword:04X}",
                                      "position_rad": d.position_rad, "lost": d.lost, "goal": d.goal.value,
                                      "last_emcy": None if d.last_emcy is None else f"0x{d.last_emcy.code:04X}"}
