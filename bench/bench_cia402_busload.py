@@ -112,7 +112,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="counting window after start-up")
     parser.add_argument("--rate", type=float, default=100.0, help="SYNC / command rate (Hz)")
-    parser.add_argument("--velocity-every", type=int, default=1, help="TPDO2 (velocity) on every n-th SYNC")
+    parser.add_argument("--velocity-every", type=int, default=Cia402Config().velocity_every_n_sync,
+                        help="TPDO2 (velocity) on every n-th SYNC (default: cia402.velocity_every_n_sync)")
     parser.add_argument("--quick", action="store_true", help="a 2 s window")
     parser.add_argument("--out", default=str(REPO / "bench" / "results" / "cia402_busload.json"))
     args = parser.parse_args()

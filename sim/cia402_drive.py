@@ -65,6 +65,8 @@ class Cia402DriveBank:
             raise ValueError(f"{len(counts)} counts_per_rad values for {len(joints)} joints")
         self.network = canopen.Network(bus)  # sends only: frames come in through handle()
         self.counters = DriveCounters()
+        #: While a SYNC is handled: the TPDOs it makes, sent together after it.
+        self._batch: list[tuple[str, int, bytes]] | None = None
         self._lock = threading.Lock()
         self._rlog = RateLimitedLog(log, period_s=5.0)
         self._last_tick_s: float | None = None
@@ -218,6 +220,23 @@ class Cia402DriveBank:
     # -- SYNC ------------------------------------------------------------------------------------
     def _sync(self, now_s: float) -> None:
         self.counters.syncs += 1
+        self._batch = []  # this SYNC's TPDOs, sent in one write where the bus batches
+        try:
+            self._sync_drives(now_s)
+        finally:
+            batch, self._batch = self._batch, None
+            self._flush(batch)
+
+    def _flush(self, batch: list[tuple[str, int, bytes]]) -> None:
+        many = getattr(self.network.bus, "send_many", None)
+        if many is not None and batch:
+            msgs = [can.Message(arbitration_id=cid, data=data, is_extended_id=False) for _, cid, data in batch]
+            self._send(f"{len(msgs)} TPDOs", lambda: many(msgs))
+            return
+        for what, cid, data in batch:
+            self._send(what, lambda cid=cid, data=data: self.network.send_message(cid, data))
+
+    def _sync_drives(self, now_s: float) -> None:
         for d in self.drives:
             if d.node.nmt.state != "OPERATIONAL":
                 continue
@@ -299,7 +318,10 @@ class Cia402DriveBank:
         m = d.node.tpdo[pdo_no]
         for var in m:
             var.raw = self._live(d, var.index)
-        self._send(f"TPDO{pdo_no} of {d.joint.name}", m.transmit)
+        if self._batch is not None:
+            self._batch.append((f"TPDO{pdo_no} of {d.joint.name}", m.cob_id, bytes(m.data)))
+        else:
+            self._send(f"TPDO{pdo_no} of {d.joint.name}", m.transmit)
         if any(var.index == ob.STATUSWORD for var in m):
             d.sent_statusword = d.statusword
 

@@ -116,11 +116,11 @@ class Sim:
             self.sim_time_s += dt
             changed = self.bank.take_changed()
             if changed:
-                self.tx.send_all(self.bank.state_frames(pos, vel, only=changed, wheel_velocities=wheels))
+                self.tx.send_batch(self.bank.state_frames(pos, vel, only=changed, wheel_velocities=wheels))
             if state_every.due(now):
-                self.tx.send_all(self.bank.state_frames(pos, vel, wheel_velocities=wheels))
+                self.tx.send_batch(self.bank.state_frames(pos, vel, wheel_velocities=wheels))
             if hb_every.due(now):
-                self.tx.send_all(self.bank.heartbeat_frames())
+                self.tx.send_batch(self.bank.heartbeat_frames())
             if self.world is not None and camera_every.due(self.sim_time_s):
                 self._publish_camera()
             if truth_every.due(now) and self.world is None:  # with a camera, truth goes out per frame

@@ -22,6 +22,7 @@ from can_remote.protocol import RemoteProtocolBase
 from can_remote.server import ClientRequestHandler, RemoteServer, RemoteServerError, RemoteServerProtocol
 from can_remote.websocket import WebSocket, WebsocketClosed, get_accept_key
 
+from common.can.fast_websocket import FastWebSocket
 from common.cli.flags import add_common_flags
 from common.cli.process import beat, load_or_die, run_process
 from common.config import Config
@@ -151,7 +152,7 @@ class _Handler(ClientRequestHandler):
         self.send_header("Sec-WebSocket-Protocol", protocol)
         self.end_headers()
         try:
-            session = _Protocol(self.server.config, WebSocket(None, protocol, sock=self.request))
+            session = _Protocol(self.server.config, FastWebSocket(None, protocol, sock=self.request))
         except (RemoteServerError, WebsocketClosed, OSError, ValueError, can.CanError) as err:
             log.info("bridge client dropped before its bus request: %s", err)
             return

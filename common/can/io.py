@@ -110,6 +110,29 @@ class Sender:
         """Send several frames; the number that went out."""
         return sum(self.send(m) for m in frames)
 
+    def send_batch(self, frames: list[can.Message], allow: Callable[[], bool] | None = None) -> int:
+        """Several frames in one write where the bus can (the bridge client's ``send_many``), else one by one.
+
+        ``allow`` is asked once, under the lock, for the whole batch; the number of frames sent (all or none
+        on a bus that batches).
+        """
+        if not frames:
+            return 0
+        many = getattr(self.bus, "send_many", None)
+        if many is None:
+            return sum(self.send(m, allow) for m in frames)
+        with self.lock:
+            if allow is not None and not allow():
+                return 0
+            try:
+                many(frames)
+            except (can.CanError, OSError, ValueError) as err:
+                self.errors += 1
+                self._rlog.warning("send", "%s: CAN send failed (%d so far): %s", self.name, self.errors, err)
+                return 0
+            self.sent += len(frames)
+            return len(frames)
+
 
 class Every:
     """A fixed-rate schedule on a clock: ``due(now_s)`` is true once per period, never in bursts."""

@@ -16,7 +16,10 @@ from urllib.parse import urlparse
 
 import can
 from can_remote.client import RemoteBus, RemoteClientProtocol
-from can_remote.websocket import WebSocket, get_accept_key
+from can_remote.protocol import BINARY_MESSAGE_TYPE, BINARY_MSG_STRUCT, IS_EXTENDED_ID, IS_REMOTE_FRAME
+from can_remote.websocket import get_accept_key
+
+from common.can.fast_websocket import FastWebSocket
 
 from common.errors import BusError
 
@@ -85,7 +88,7 @@ class BridgeRefused(can.CanError):
     """The bridge answered but refused this client (wrong token or Origin, or too many clients)."""
 
 
-class _TokenWebSocket(WebSocket):
+class _TokenWebSocket(FastWebSocket):
     """python-can-remote's client WebSocket with its handshake checked explicitly (it only asserts)."""
 
     def connect(self, protocols, headers=None, ssl_context=None):
@@ -121,6 +124,21 @@ class TokenRemoteBus(RemoteBus):
         self.channel_info = self.remote_protocol.channel_info
         self.channel = channel
         can.BusABC.__init__(self, channel)
+
+    def send_many(self, msgs: list[can.Message]) -> None:
+        """Several frames in one write to the bridge (a command cycle); the bridge puts them on the bus in order."""
+        if not self.remote_protocol._use_binary:
+            for m in msgs:
+                self.send(m)
+            return
+        payloads = []
+        for m in msgs:
+            if m.is_fd or m.is_error_frame:
+                raise ValueError("send_many carries classic data and remote frames only")
+            flags = (IS_EXTENDED_ID if m.is_extended_id else 0) | (IS_REMOTE_FRAME if m.is_remote_frame else 0)
+            payloads.append(bytes((BINARY_MESSAGE_TYPE,)) + BINARY_MSG_STRUCT.pack(m.timestamp, m.arbitration_id,
+                                                                                 m.dlc, flags) + bytes(m.data))
+        self.remote_protocol._ws.send_binary_many(payloads)
 
     def shutdown(self) -> None:
         """Close the connection; a bridge that is already gone is not an error (it went first)."""

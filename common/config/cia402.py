@@ -31,6 +31,9 @@ class Cia402Config:
     drive_heartbeat_ms: int = 100
     #: A drive with no TPDO and no heartbeat for this long is reported lost (ms).
     drive_lost_ms: int = 300
+    #: TPDO1 (statusword + position actual) goes out on every n-th SYNC (its transmission type, 1..240):
+    #: 50 Hz at the default rate, as the Hubot protocol's JointState (a statusword change goes out at once).
+    position_every_n_sync: int = 2
     #: TPDO2 (velocity actual) goes out on every n-th SYNC (its transmission type, 1..240): 10 Hz at the
     #: default rate. The controller commands positions and reads velocities only for the state it reports.
     velocity_every_n_sync: int = 10
@@ -66,6 +69,7 @@ class Cia402Config:
         if self.drive_lost_ms <= self.drive_heartbeat_ms:
             f.fail(s, "drive_lost_ms", self.drive_lost_ms,
                    f"must be longer than drive_heartbeat_ms ({self.drive_heartbeat_ms})")
+        f.number(s, "position_every_n_sync", self.position_every_n_sync, lo=1, hi=240, integer=True)
         f.number(s, "velocity_every_n_sync", self.velocity_every_n_sync, lo=1, hi=240, integer=True)
         if not isinstance(self.counts_per_rad, list) or len(self.counts_per_rad) != len(JOINTS):
             f.fail(s, "counts_per_rad", self.counts_per_rad,

@@ -259,6 +259,7 @@ class ServoDriver:
         self._counter = (self._counter + 1) & 0xFF
         attempted = sent = 0
         drive_targets: dict[str, float] = {}
+        batch: list[tuple[can.Message, str, float]] = []
         for j in ALL:
             h = self.health[j.node_id]
             if not self._streamable(h):
@@ -284,9 +285,12 @@ class ServoDriver:
             else:
                 value = j.clamp(value)
                 msg = proto.encode_command(j.node_id, value, j.max_velocity_rad_s, self._counter, session=self.session)
-            if self._tx.send(msg, allow=self._commands_allowed):
-                self.sent[j.name] = value
-                sent += 1
+            batch.append((msg, j.name, value))
+        if batch:  # one write for the cycle where the bus batches (the bridge); the latch is checked under its lock
+            n = self._tx.send_batch([m for m, _, _ in batch], allow=self._commands_allowed)
+            for _, name, value in batch[:n]:
+                self.sent[name] = value
+            sent += n
         if self.drives is not None:
             taken = self.drives.command(drive_targets if self._commands_allowed() else {}, now_s)
             if taken:

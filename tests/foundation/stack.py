@@ -66,11 +66,12 @@ class BusMonitor:
         return [(t, proto.decode(m)) for t, m in self.snapshot(since_s)]
 
     def wait_first(self, match: Callable[[float, proto.Frame], bool], since_s: float, timeout_s: float,
-                   what: str) -> float:
+                   what: str, raw: bool = False) -> float:
         """The arrival time of the first frame since ``since_s`` that ``match(t, frame)`` accepts.
 
         Waits on arrivals, not by polling: each frame is decoded and matched once, in order, so the
         wait never holds up this monitor's receive thread. AssertionError naming ``what`` at the deadline.
+        ``raw``: ``match`` gets the ``can.Message`` undecoded (CANopen frames are not in the DBC).
         """
         deadline = time.monotonic() + timeout_s
         with self._arrived:
@@ -82,7 +83,7 @@ class BusMonitor:
                 batch = self.frames[i:]
             i += len(batch)
             for t, m in batch:
-                if match(t, proto.decode(m)):
+                if match(t, m if raw else proto.decode(m)):
                     return t
             if time.monotonic() >= deadline:  # nothing came, or nothing that matched
                 raise AssertionError(f"timed out after {timeout_s} s waiting for {what} on the bus")

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import struct
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -135,6 +136,9 @@ class Cia402Master:
         self.reasons: dict[str, int] = {}
         #: Quick-stopped by the caller: a drive brought up meanwhile starts in Quick Stop too.
         self._stopped = False
+        #: Every frame of a cycle passes this gate; a quick stop takes it once and bumps the epoch.
+        self._gate = threading.Lock()
+        self._epoch = 0
 
     # -- life cycle ------------------------------------------------------------------------------
     def start(self) -> Cia402Master:
@@ -268,7 +272,7 @@ class Cia402Master:
                 var = d.node.sdo[index] if sub == 0 else d.node.sdo[index][sub]
                 var.raw = value
             self._map(d.node.rpdo[1], ob.RPDO1_MAP, ob.RPDO1_BASE + n, ob.SYNC_EVERY)
-            self._map(d.node.tpdo[1], ob.TPDO1_MAP, ob.TPDO1_BASE + n, ob.SYNC_EVERY)
+            self._map(d.node.tpdo[1], ob.TPDO1_MAP, ob.TPDO1_BASE + n, cfg.position_every_n_sync)
             self._map(d.node.tpdo[2], ob.TPDO2_MAP, ob.TPDO2_BASE + n, cfg.velocity_every_n_sync)
         except SdoCommunicationError as err:
             raise Cia402Error(f"drive {name} (node {n}) does not answer SDO ({err}): is it powered and on "
@@ -389,19 +393,39 @@ class Cia402Master:
             log.exception("CiA 402 command loop failed; its heartbeat stops, the drives will quick-stop")
 
     def cycle(self, now_s: float) -> None:
-        """One command period: each started drive's RPDO1, then SYNC, and the master's heartbeat when due."""
+        """One command period: each started drive's RPDO1, then SYNC, and the master's heartbeat when due.
+
+        The frames are built under the lock and sent after it, each through the gate: a quick stop
+        never waits for a cycle's sends (at most for one frame), and once it has passed the gate no
+        frame built before it goes out.
+        """
         with self._cond:
-            for d in self.drives:
-                if d.configured:
-                    self._command(d, now_s)
-            self._send("SYNC", self.network.sync.transmit)
+            epoch = self._epoch
+            frames = [self._command(d, now_s) for d in self.drives if d.configured]
             self.cycles += 1
+        frames.append((ob.SYNC_ID, b""))
+        msgs = [can.Message(arbitration_id=cob_id, data=data, is_extended_id=False) for cob_id, data in frames]
+        many = getattr(self.bus, "send_many", None)
+        if many is not None:  # the bridge: the whole cycle in one write, the gate held for that one write
+            with self._gate:
+                if self._epoch == epoch:
+                    self._send("the cycle's RPDOs and SYNC", lambda: many(msgs))
+            self._beat(now_s)
+            return
+        for m in msgs:
+            with self._gate:
+                if self._epoch != epoch:
+                    break  # a quick stop went out meanwhile: this cycle's frames are stale
+                self._send(f"frame 0x{m.arbitration_id:03X}", lambda m=m: self.bus.send(m))
+        self._beat(now_s)
+
+    def _beat(self, now_s: float) -> None:
         if self._heartbeat.due(now_s):
             self._send("heartbeat", lambda: self.network.send_message(
                 ob.HEARTBEAT_BASE + self.cfg.master_node_id, bytes([ob.NMT_OPERATIONAL])))
 
-    def _command(self, d: _Drive, now_s: float) -> None:
-        """Build and send one drive's RPDO1 for this cycle (under the lock)."""
+    def _command(self, d: _Drive, now_s: float) -> tuple[int, bytes]:
+        """Build one drive's RPDO1 for this cycle (under the lock): (COB-ID, data)."""
         state = d.state
         last_seen = max(d.last_tpdo_s or -math.inf, d.last_heartbeat_s or -math.inf)
         lost = now_s - last_seen > self.cfg.drive_lost_ms / 1000.0 if math.isfinite(last_seen) else d.lost
@@ -425,7 +449,7 @@ class Cia402Master:
         rpdo[ob.CONTROLWORD].raw = cw
         rpdo[ob.TARGET_POSITION].raw = ob.to_counts(d.sent_rad if d.sent_rad is not None else 0.0, d.counts_per_rad)
         d.last_controlword = cw
-        self._send(f"RPDO1 of {d.joint.name}", rpdo.transmit)
+        return rpdo.cob_id, bytes(rpdo.data)
 
     def _controlword_for(self, d: _Drive, state: State) -> int:
         command = command_toward(state, d.goal)
@@ -447,13 +471,28 @@ class Cia402Master:
                                self.send_errors, err)
 
     def _quick_stop_now(self) -> None:
-        with self._cond:
-            self._stopped = True
+        """Quick Stop controlwords to every started drive and a SYNC, sent before this returns.
+
+        It takes only the gate (held for one frame at a time by the cycle), never the lock a cycle
+        builds under: the goals are set first (plain attribute writes), so a cycle built after this
+        point commands the quick stop too, and one built before is dropped at the gate.
+        """
+        cw = controlword(Command.QUICK_STOP)
+        for d in self.drives:
+            d.goal, d.want_rad = State.QUICK_STOP_ACTIVE, None
+        self._stopped = True
+        with self._gate:
+            self._epoch += 1
             for d in self.drives:
-                d.goal, d.want_rad = State.QUICK_STOP_ACTIVE, None
                 if d.configured:
-                    self._command(d, self.clock())
-            self._send("SYNC", self.network.sync.transmit)  # the quick stop takes effect now, not a cycle later
+                    x = d.sent_rad if d.sent_rad is not None else (d.position_rad or 0.0)
+                    data = struct.pack("<Hi", cw, ob.to_counts(x, d.counts_per_rad))
+                    self._send(f"quick stop of {d.joint.name}",
+                               lambda n=d.joint.node_id, data=data: self.network.send_message(ob.RPDO1_BASE + n, data))
+            self._send("SYNC", lambda: self.network.send_message(ob.SYNC_ID, b""))  # in force now, not a cycle later
+        with self._cond:
+            for d in self.drives:
+                d.last_controlword = cw
 
     # -- the controller's side ------------------------------------------------------------------------
     def set_targets(self, targets_rad: Mapping[str, float]) -> int:
