@@ -131,7 +131,8 @@ def test_estop_quick_stops_every_drive_and_release_restarts_from_the_measured_po
              "every drive in Quick Stop Active")
     late = [cw for _, cw, _ in rig.rpdos(ELBOW.node_id, engaged + 0.05) if cw == ENABLE_OPERATION]
     assert late == [], "an enable-operation controlword went out under the e-stop"
-    assert "Quick Stop Active: " in "".join(f"{s}: " for s in rig.drive_states().values())
+    wait_for(lambda: set(rig.drive_states().values()) == {State.QUICK_STOP_ACTIVE.value}, 5,
+             "the driver's report of every drive in Quick Stop Active")
     time.sleep(0.5)  # the quick stop has ramped the elbow to rest
     stopped_at = rig.host.bank.setpoints()[0][JOINTS.index(ELBOW)]
     released = time.monotonic()

@@ -50,6 +50,10 @@ CONFIG_WORKERS = 4
 BRING_UP_POLL_S = 0.2
 BRING_UP_RETRY_S = 1.0
 BRING_UP_PROBE_S = 5.0
+#: The PDO layouts this master maps (``ob.RPDO1_MAP``, ``ob.TPDO1_MAP``, ``ob.TPDO2_MAP``), little-endian.
+RPDO1_STRUCT = struct.Struct("<Hi")
+TPDO1_STRUCT = struct.Struct("<Hi")
+TPDO2_STRUCT = struct.Struct("<i")
 #: Heartbeat NMT states that mean the drive rebooted and lost its set-up: boot-up, pre-operational.
 REBOOTED_NMT_STATES = (0x00, 0x7F)
 #: A pre-operational heartbeat this soon after the start was sent before the drive heard it (s).
@@ -116,8 +120,6 @@ class Cia402Master:
             node.sdo.RESPONSE_TIMEOUT = cfg.sdo_timeout_s
             self.network.add_node(node)
             d = _Drive(j, node, cfg.counts_per_rad_of(j.name))
-            node.tpdo[1].add_callback(lambda m, d=d: self._on_tpdo1(d, m))
-            node.tpdo[2].add_callback(lambda m, d=d: self._on_tpdo2(d, m))
             node.emcy.add_callback(lambda e, d=d: self._on_emcy(d, e))
             node.nmt.add_heartbeat_callback(lambda state, d=d: self._on_heartbeat(d, state))
             self.drives.append(d)
@@ -290,24 +292,29 @@ class Cia402Master:
         pdo.save()  # by SDO: disable, transmission type, mapping, enable; then subscribes for reception
 
     # -- frames in ------------------------------------------------------------------------------------
-    def _build_routes(self) -> dict[int, tuple[str, int]]:
-        routes = {ob.NMT_ID: ("own", 0), ob.SYNC_ID: ("own", 0),
-                  ob.HEARTBEAT_BASE + self.cfg.master_node_id: ("own", 0)}
+    def _build_routes(self) -> dict[int, tuple[str, int, _Drive | None]]:
+        routes: dict[int, tuple[str, int, _Drive | None]] = {
+            ob.NMT_ID: ("own", 0, None), ob.SYNC_ID: ("own", 0, None),
+            ob.HEARTBEAT_BASE + self.cfg.master_node_id: ("own", 0, None)}
         for d in self.drives:
             n = d.joint.node_id
-            routes.update({ob.TPDO1_BASE + n: ("TPDO1", ob.pdo_bytes(ob.TPDO1_MAP)),
-                           ob.TPDO2_BASE + n: ("TPDO2", ob.pdo_bytes(ob.TPDO2_MAP)),
-                           ob.EMCY_BASE + n: ("EMCY", 8), ob.HEARTBEAT_BASE + n: ("heartbeat", 1),
-                           ob.SDO_TX_BASE + n: ("SDO response", 8),
-                           ob.RPDO1_BASE + n: ("own", 0), ob.SDO_RX_BASE + n: ("own", 0)})
+            routes.update({ob.TPDO1_BASE + n: ("TPDO1", ob.pdo_bytes(ob.TPDO1_MAP), d),
+                           ob.TPDO2_BASE + n: ("TPDO2", ob.pdo_bytes(ob.TPDO2_MAP), d),
+                           ob.EMCY_BASE + n: ("EMCY", 8, d), ob.HEARTBEAT_BASE + n: ("heartbeat", 1, d),
+                           ob.SDO_TX_BASE + n: ("SDO response", 8, d),
+                           ob.RPDO1_BASE + n: ("own", 0, d), ob.SDO_RX_BASE + n: ("own", 0, d)})
         return routes
 
     def handle(self, msg: can.Message, now_s: float) -> None:
-        """Check one received frame and hand it to ``canopen`` (the Receiver's handler; ``now_s``: arrival)."""
+        """Check one received frame and take it (the Receiver's handler; ``now_s``: arrival).
+
+        The TPDOs, mapped by this master itself (``ob.TPDO1_MAP``, ``ob.TPDO2_MAP``), are decoded here with
+        one ``struct`` call; EMCY, heartbeats and SDO answers go to ``canopen``.
+        """
         self.frames += 1
         problem = ob.frame_problem(msg)
         cid = msg.arbitration_id
-        kind, length = self._routes.get(cid, ("", 0))
+        kind, length, drive = self._routes.get(cid, ("", 0, None))
         if problem is None and not kind:
             self.ignored += 1
             return
@@ -324,7 +331,12 @@ class Cia402Master:
         if problem is not None:
             self._reject(problem, cid)
             return
-        self.network.notify(cid, bytearray(msg.data), now_s)
+        if kind == "TPDO1":
+            self._on_tpdo1(drive, *TPDO1_STRUCT.unpack(msg.data), now_s)
+        elif kind == "TPDO2":
+            self._on_tpdo2(drive, *TPDO2_STRUCT.unpack(msg.data))
+        else:
+            self.network.notify(cid, bytearray(msg.data), now_s)
 
     def owns(self, arbitration_id: int) -> bool:
         """True for a COB-ID this master sends or listens to (the NMT, SYNC and every drive's)."""
@@ -344,22 +356,21 @@ class Cia402Master:
         self.reasons[reason] = self.reasons.get(reason, 0) + 1
         self._rlog.warning(reason, "CiA 402 master: rejected frame 0x%03X: %s", cid, reason)
 
-    def _on_tpdo1(self, d: _Drive, m: canopen.pdo.PdoMap) -> None:
-        sw, counts = m[ob.STATUSWORD].raw, m[ob.POSITION_ACTUAL].raw
+    def _on_tpdo1(self, d: _Drive, sw: int, counts: int, now_s: float) -> None:
         try:
             state = decode_statusword(sw)
         except ValueError as err:
-            self._reject(f"TPDO1: {err}", m.cob_id)
+            self._reject(f"TPDO1: {err}", ob.TPDO1_BASE + d.joint.node_id)
             return
         with self._cond:
             if state is not d.state:
                 log.info("drive %s (node %d): %s", d.joint.name, d.joint.node_id, state.value)
-            d.statusword, d.state, d.position_rad, d.last_tpdo_s = sw, state, counts / d.counts_per_rad, m.timestamp
-            self._cond.notify_all()
+                self._cond.notify_all()  # wait_states() waits on state changes only
+            d.statusword, d.state, d.position_rad, d.last_tpdo_s = sw, state, counts / d.counts_per_rad, now_s
 
-    def _on_tpdo2(self, d: _Drive, m: canopen.pdo.PdoMap) -> None:
+    def _on_tpdo2(self, d: _Drive, counts: int) -> None:
         with self._cond:
-            d.velocity_rad_s = m[ob.VELOCITY_ACTUAL].raw / d.counts_per_rad
+            d.velocity_rad_s = counts / d.counts_per_rad
 
     def _on_heartbeat(self, d: _Drive, nmt_state: int) -> None:
         with self._cond:
@@ -445,11 +456,9 @@ class Cia402Master:
                 d.sent_rad = d.joint.clamp(d.sent_rad + max(-step, min(step, d.want_rad - d.sent_rad)))
         else:
             d.sent_rad, d.want_rad = d.position_rad, None  # an enable starts at the measured position
-        rpdo = d.node.rpdo[1]
-        rpdo[ob.CONTROLWORD].raw = cw
-        rpdo[ob.TARGET_POSITION].raw = ob.to_counts(d.sent_rad if d.sent_rad is not None else 0.0, d.counts_per_rad)
         d.last_controlword = cw
-        return rpdo.cob_id, bytes(rpdo.data)
+        counts = ob.to_counts(d.sent_rad if d.sent_rad is not None else 0.0, d.counts_per_rad)
+        return ob.RPDO1_BASE + d.joint.node_id, RPDO1_STRUCT.pack(cw, counts)  # the layout set up: ob.RPDO1_MAP
 
     def _controlword_for(self, d: _Drive, state: State) -> int:
         command = command_toward(state, d.goal)
@@ -486,7 +495,7 @@ class Cia402Master:
             for d in self.drives:
                 if d.configured:
                     x = d.sent_rad if d.sent_rad is not None else (d.position_rad or 0.0)
-                    data = struct.pack("<Hi", cw, ob.to_counts(x, d.counts_per_rad))
+                    data = RPDO1_STRUCT.pack(cw, ob.to_counts(x, d.counts_per_rad))
                     self._send(f"quick stop of {d.joint.name}",
                                lambda n=d.joint.node_id, data=data: self.network.send_message(ob.RPDO1_BASE + n, data))
             self._send("SYNC", lambda: self.network.send_message(ob.SYNC_ID, b""))  # in force now, not a cycle later
