@@ -54,8 +54,6 @@ RATE_HZ = 30.0
 PLAYBACK_HZ = 100.0
 #: A warm start "reaches" the cold start's final fitness once its best is within this fraction of it.
 REACH_TOLERANCE = 0.01
-#: A shorter GA phase (``ssga2.ga_share``) tried for warm starts only: a row of the table, not the default.
-WARM_GA_SHARE = 0.05
 #: The motion process's GIL switch interval (motion_cpu/main.py).
 SWITCH_INTERVAL_S = 0.0002
 
@@ -92,7 +90,7 @@ def warm_against_cold(cfg: Config, gesture: Gesture, previous, scale: float, see
     warm_init = ssga2.resample_trajectory(previous.trajectory_rad, previous.times_s, times_s)
     runs = {}
     for label, initial, config in (("cold", None, s2), ("warm", warm_init, s2),
-                                   ("warm_short", warm_init, replace(s2, ga_share=WARM_GA_SHARE))):
+                                   ("warm_short", warm_init, replace(s2, warm_ga_share=s2.ga_share))):
         t0 = time.perf_counter()
         res = ssga2.plan(goal, ARM, initial=initial, seed=seed, evaluations=s2.evaluations,
                          population=s2.population, config=config, times_s=times_s)
@@ -149,7 +147,7 @@ def _f(x, fmt: str) -> str:
 
 HEADER = ("| gesture | rep | trial | node | disparity | timing error | fitness | score | stored score | kept "
           "| evaluations | cold: evaluations, fitness | warm: evaluations to reach it | ratio "
-          f"| warm, GA share {WARM_GA_SHARE}: ratio |")
+          "| warm with the cold start's GA share: ratio |")
 
 
 def _line(r: dict) -> str:
@@ -229,13 +227,13 @@ def main() -> int:
                "ratio_max": max(reached) if reached else None,
                "goal": "a warm start reaches the cold start's final fitness in <= 1/2 of its evaluations",
                "met": len(reached) == len(ratios) and bool(reached) and statistics.median(reached) <= 0.5,
-               f"ga_share_{WARM_GA_SHARE}": {"reached": len(short),
+               f"warm_with_ga_share_{cfg.ssga2.ga_share}": {"reached": len(short),
                                              "ratio_median": statistics.median(short) if short else None,
                                              "ratio_max": max(short) if short else None}}
     print(f"\nwarm start (eq. 6) against cold: reached the cold start's final fitness (within "
           f"{REACH_TOLERANCE:.0%}) in {len(reached)} of {len(ratios)} repetitions; evaluations needed / the cold "
           f"start's: median {_f(summary['ratio_median'], '.2f')}, max {_f(summary['ratio_max'], '.2f')}; with a GA "
-          f"phase of {WARM_GA_SHARE} of the budget for warm starts: {len(short)} of {len(ratios)} reached, median "
+          f"phase of {cfg.ssga2.ga_share} of the budget for warm starts too (as cold): {len(short)} of {len(ratios)} reached, median "
           f"{_f(statistics.median(short) if short else None, '.2f')}, max {_f(max(short) if short else None, '.2f')}")
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     seconds = 3.0 if args.quick else 10.0

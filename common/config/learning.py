@@ -178,6 +178,11 @@ class Ssga2Config:
     #: at equal evaluations the evolution beat local search from random starts on no family of
     #: targets (``bench/bench_ablation_ga.py``), and 0.1 plans as well as 0.2 in ~15-25 % less time.
     ga_share: float = 0.1
+    #: The GA phase's share when SSGA-2 starts from a node's best trajectory (eq. 6, a warm start): the
+    #: initial population is already near a solution, and the local search finishes it. 0.05 reached a
+    #: cold start's final fitness after a median 0.22 of its evaluations, 0.1 after 0.78
+    #: (``bench/bench_repetition.py``).
+    warm_ga_share: float = 0.05
     #: Share of the initial draws taken uniformly within the joint limits instead of around
     #: theta^INIT (eq. 6) and kept out of the evolution: a pool of local-search starts in the other
     #: elbow and yaw branches (``bench/bench_ablation_ga.py``: without it, paths far from the neutral
@@ -247,6 +252,7 @@ class Ssga2Config:
         if self.mutation_max_rad < self.mutation_min_rad:
             f.fail(s, "mutation_max_rad", self.mutation_max_rad, f"must be >= mutation_min_rad ({self.mutation_min_rad})")
         f.number(s, "ga_share", self.ga_share, lo=0.0, hi=1.0)
+        f.number(s, "warm_ga_share", self.warm_ga_share, lo=0.0, hi=1.0)
         f.number(s, "batch", self.batch, lo=1, hi=100000, integer=True)
         f.number(s, "local_starts", self.local_starts, lo=1, hi=1000, integer=True)
         f.number(s, "local_iterations", self.local_iterations, lo=0, hi=100000, integer=True)

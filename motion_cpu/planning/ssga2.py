@@ -211,6 +211,8 @@ def plan(targets, arm: str, *, initial=None, seed: int = 0, evaluations: int = 5
         if times_s.shape != (m,) or not np.all(np.isfinite(times_s)) or times_s[0] != 0.0 \
                 or np.any(np.diff(times_s) <= 0):
             raise PlanError(f"times_s must be {m} strictly increasing finite seconds starting at 0.0")
+    if initial is not None:  # a warm start (eq. 6): a shorter GA phase, the local search finishes it
+        cfg = replace(cfg, ga_share=cfg.warm_ga_share)
     res = search_trajectory(fitness, init, np.random.default_rng(seed), evaluations, population, cfg)
     return res if times_s is None else replace(res, times_s=times_s)
 

@@ -247,3 +247,17 @@ def test_max_local_rounds_below_local_rounds_is_refused():
 
     with pytest.raises(ConfigError, match="max_local_rounds"):
         Ssga2Config(local_rounds=3, max_local_rounds=2)
+
+
+def test_a_warm_start_gets_its_own_shorter_ga_phase(monkeypatch):
+    from motion_cpu.planning import ssga2
+    seen = []
+    real = ssga2.search_trajectory
+    monkeypatch.setattr(ssga2, "search_trajectory", lambda f, init, rng, n, pop, cfg, **kw: seen.append(cfg.ga_share)
+                        or real(f, init, rng, n, pop, cfg, **kw))
+    truth, targets = reachable_path("right", 10, np.random.default_rng(5))
+    cfg = Ssga2Config(ga_share=0.2, warm_ga_share=0.05)
+    warm = plan(targets, "right", initial=truth + 0.1, seed=2, evaluations=2000, config=cfg)
+    cold = plan(targets, "right", seed=2, evaluations=2000, config=cfg)
+    assert seen == [0.05, 0.2]
+    assert warm.fitness < cold.fitness  # and from near the answer the short phase is enough
