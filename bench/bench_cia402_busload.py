@@ -99,7 +99,8 @@ def run(seconds: float, cfg: Cia402Config) -> dict:
     per_s = {k: v / span for k, v in sorted(frames.items())}
     bits_per_s = {k: v / span for k, v in sorted(bits.items())}
     # The same figures at the exact command rate, had every cycle run on time (a loaded machine runs late).
-    ideal = 12 * cfg.sync_rate_hz * (frame_bits(6) + frame_bits(6) + frame_bits(4) / cfg.velocity_every_n_sync) \
+    ideal = 12 * cfg.sync_rate_hz * (frame_bits(6) + frame_bits(6) / cfg.position_every_n_sync
+                                      + frame_bits(4) / cfg.velocity_every_n_sync) \
         + cfg.sync_rate_hz * frame_bits(0) + 1000 / cfg.master_heartbeat_ms * frame_bits(1) \
         + 12 * 1000 / cfg.drive_heartbeat_ms * frame_bits(1)
     return {"seconds": span, "sync_rate_hz": cfg.sync_rate_hz, "cycles_per_s": cycles / span,
