@@ -5,7 +5,8 @@ side of it over CANopen with :class:`~common.can.cia402.master.Cia402Master`: ev
 is not one of the Hubot protocol's (the wheels and the EStop, ``proto.WHEEL_FRAME_IDS``) goes
 to the master; each cycle the driver's limited targets go out as RPDOs and a SYNC; the drives'
 TPDOs and heartbeats feed the driver's ``JointHealth``; an EMCY is an event and a safe hold; a
-frame on the master's own COB-IDs is an attack. docs/can.md, "The two protocols in the driver".
+TPDO1 that jumps faster than the joint is refused, an event and a safe hold; a frame on the
+master's own COB-IDs is an attack. docs/can.md, "The two protocols in the driver".
 """
 from __future__ import annotations
 
@@ -34,7 +35,8 @@ class Cia402Joints:
         # One loop, one clock: SYNC goes out from the driver's command cycle, at can.command_rate_hz.
         self.cfg = dataclasses.replace(cfg, sync_rate_hz=command_rate_hz)
         self.safety, self.events, self._on_foreign = safety, events, on_foreign
-        self.master = Cia402Master(bus, self.cfg, on_emcy=self._emcy, on_foreign=self._foreign)
+        self.master = Cia402Master(bus, self.cfg, on_emcy=self._emcy, on_foreign=self._foreign,
+                                   on_forged=self._forged)
         self.emcy_frames = 0
 
     def start(self) -> Cia402Joints:
@@ -96,6 +98,11 @@ class Cia402Joints:
         # by itself (it is re-enabled at rest, the limiter restarts there). Any other code is a drive fault.
         if e.code not in (0, ob.EMCY_HEARTBEAT_LOST):
             self.safety.forged("emcy", f"EMCY 0x{e.code:04X} ({e.description}) from {e.joint}")
+
+    def _forged(self, joint: str, why: str) -> None:
+        """A TPDO1 no drive can have sent (a jump, or out of range): not taken, an event and a safe hold."""
+        self.safety.forged("forged_state", f"forged TPDO1 of {joint}")
+        self.events("forged_state", joints=[joint], reason=why)
 
     def _foreign(self, cid: int, kind: str) -> None:
         self._on_foreign(kind, f"foreign {kind} (0x{cid:03X}) on the bus")

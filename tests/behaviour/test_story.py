@@ -98,7 +98,8 @@ def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp
     # picked by the wall-clock stamps both processes put on (the two keys may arrive out of step).
     window = [t for t in truth if changed["stamp"] - CENTRED_HOLD_S <= t["stamp"] <= changed["stamp"]]
     at = [t for t in window if t.get("person") and t["person"].get("centroid_px")]
-    assert at, f"no view of the person when search handed over ({len(window)} truth frames in the hold)"
+    assert at, (f"no view of the person when search handed over ({len(window)} truth frames in the hold); "
+                f"the events:\n{story.describe()}")
     u, v = np.median([t["person"]["centroid_px"] for t in at], axis=0)
     assert abs(u - 80) <= 16, (u, v)
     assert "centred" in changed["detail"]["reason"]

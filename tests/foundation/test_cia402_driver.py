@@ -104,13 +104,24 @@ def test_every_commanded_target_keeps_the_joints_velocity_and_acceleration_limit
     wait_for(lambda: abs((rig.driver.measured()["r_elbow"] or 0.0) - 0.4) < 0.01, 10, "the elbow at 0.4 rad")
     period = 1.0 / rig.cfg.can.command_rate_hz
     count = 1.0 / rig.cfg.cia402.counts_per_rad_of("r_elbow")
-    enabled = [(t, x) for t, cw, x in rig.rpdos(ELBOW.node_id, t0)]
-    cws = [cw for _, cw, _ in rig.rpdos(ELBOW.node_id, t0)]
-    steps, accels, prev = [], [], None
-    for (t, x), cw in zip(enabled, cws):
-        if cw != ENABLE_OPERATION:
-            prev = None  # a quick stop: the drive ramps by itself; the targets start again from its position
+    # A drive follows its target only in Operation Enabled: the RPDOs count while the elbow's last TPDO1
+    # (in arrival order on the same bus) said so, and a quick stop or a master-lost stop restarts the count.
+    steps, accels, prev, state = [], [], None, None
+    for t, m in list(rig.listener.frames):
+        if t < t0:
             continue
+        if m.arbitration_id == ob.TPDO1_BASE + ELBOW.node_id and len(m.data) == 6:
+            state = decode_statusword(struct.unpack_from("<H", m.data)[0])
+            if state is not State.OPERATION_ENABLED:
+                prev = None
+            continue
+        if m.arbitration_id != ob.RPDO1_BASE + ELBOW.node_id or len(m.data) != 6:
+            continue
+        cw, counts = struct.unpack_from("<Hi", m.data)
+        if cw != ENABLE_OPERATION or state is not State.OPERATION_ENABLED:
+            prev = None
+            continue
+        x = counts * count
         if prev is not None:
             steps.append(x - prev[0])
             if prev[1] is not None:
@@ -186,3 +197,17 @@ def test_a_rebooted_drive_bank_is_set_up_again(rig):
     statuswords = [struct.unpack_from("<H", m.data)[0] for _, m in list(rig.listener.frames)
                    if m.arbitration_id == ob.TPDO1_BASE + ELBOW.node_id and len(m.data) == 6]
     assert decode_statusword(statuswords[-1]) is State.OPERATION_ENABLED
+
+
+def test_a_forged_tpdo_that_jumps_is_refused_and_holds_the_arm_safe(rig):
+    rig.wait_enabled()
+    before = rig.driver.measured()["r_elbow"]
+    counts = rig.cfg.cia402.counts_per_rad_of("r_elbow")
+    forged = can.Message(arbitration_id=ob.TPDO1_BASE + ELBOW.node_id, is_extended_id=False,
+                         data=struct.pack("<Hi", 0x0637, round((before + 1.0) * counts)))  # Operation Enabled, +1 rad
+    rig.buses[2].send(forged)
+    wait_for(lambda: any(k == "forged_state" and d["joints"] == ["r_elbow"] for k, d in rig.events), 5,
+             "the forged_state event")
+    assert rig.driver.safe_hold and "TPDO1" in rig.driver.hold_reason
+    assert abs(rig.driver.measured()["r_elbow"] - before) < 0.05  # the forged position was never taken
+    assert rig.driver.bus_report()["cia402"]["implausible"] >= 1

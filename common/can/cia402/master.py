@@ -50,6 +50,10 @@ CONFIG_WORKERS = 4
 BRING_UP_POLL_S = 0.2
 BRING_UP_RETRY_S = 1.0
 BRING_UP_PROBE_S = 5.0
+#: A TPDO1 position is plausible up to SLACK x max speed x (interval + JITTER_S) + TOLERANCE_RAD, within the joint's
+#: range +- RANGE_MARGIN_RAD; RESYNC_FRAMES implausible frames that follow each other are the drive's word (the
+#: Hubot protocol's rule, motion_cpu/actuation/bus_watch.py).
+JUMP_SLACK, JUMP_JITTER_S, JUMP_TOLERANCE_RAD, RANGE_MARGIN_RAD, RESYNC_FRAMES = 1.5, 0.02, 0.02, 0.1, 5
 #: The PDO layouts this master maps (``ob.RPDO1_MAP``, ``ob.TPDO1_MAP``, ``ob.TPDO2_MAP``), little-endian.
 RPDO1_STRUCT = struct.Struct("<Hi")
 TPDO1_STRUCT = struct.Struct("<Hi")
@@ -102,6 +106,9 @@ class _Drive:
     next_try_s: float = 0.0
     #: When it was last started (NMT operational, monotonic s).
     started_s: float | None = None
+    #: Implausible TPDO1s in a row, and the last of them (rad, s): a consistent run of them is the drive's word.
+    implausible_run: int = 0
+    candidate: tuple[float, float] | None = None
 
 
 class Cia402Master:
@@ -109,9 +116,11 @@ class Cia402Master:
 
     def __init__(self, bus: can.BusABC, cfg: Cia402Config, *, on_emcy: Callable[[EmcyEvent], None] | None = None,
                  on_foreign: Callable[[int, str], None] | None = None,
+                 on_forged: Callable[[str, str], None] | None = None,
                  joints: Sequence[Joint] = JOINTS, eds_path: str | Path = ob.EDS_PATH,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.bus, self.cfg, self.on_emcy, self.on_foreign, self.clock = bus, cfg, on_emcy, on_foreign, clock
+        self.on_forged = on_forged
         self.period_s = 1.0 / cfg.sync_rate_hz
         self.network = canopen.Network(bus)  # no notifier of its own: frames come in through handle()
         self.drives: list[_Drive] = []
@@ -133,7 +142,7 @@ class Cia402Master:
         self._rx: Receiver | None = None
         self._closed = False
         self._rlog = RateLimitedLog(log, period_s=5.0)
-        self.frames = self.rejected = self.foreign = self.ignored = 0
+        self.frames = self.rejected = self.foreign = self.ignored = self.implausible = 0
         self.rejected_targets = self.send_errors = self.cycles = 0
         self.reasons: dict[str, int] = {}
         #: Quick-stopped by the caller: a drive brought up meanwhile starts in Quick Stop too.
@@ -362,11 +371,45 @@ class Cia402Master:
         except ValueError as err:
             self._reject(f"TPDO1: {err}", ob.TPDO1_BASE + d.joint.node_id)
             return
+        why = self._implausible(d, counts / d.counts_per_rad, now_s)
+        if why is not None:
+            self.implausible += 1
+            self._reject(f"TPDO1: {why}", ob.TPDO1_BASE + d.joint.node_id)
+            if self.on_forged is not None:
+                self.on_forged(d.joint.name, why)
+            return
         with self._cond:
             if state is not d.state:
                 log.info("drive %s (node %d): %s", d.joint.name, d.joint.node_id, state.value)
                 self._cond.notify_all()  # wait_states() waits on state changes only
             d.statusword, d.state, d.position_rad, d.last_tpdo_s = sw, state, counts / d.counts_per_rad, now_s
+
+    def _implausible(self, d: _Drive, x: float, now_s: float) -> str | None:
+        """Why a position actual cannot be this drive's (None: it can): outside its range, or faster than the joint.
+
+        The Hubot protocol's rule (``motion_cpu/actuation/bus_watch.py``): a step is plausible up to
+        JUMP_SLACK x max speed x (interval + JUMP_JITTER_S) + JUMP_TOLERANCE_RAD. A run of RESYNC_FRAMES
+        implausible frames that follow each other is the drive's word (it really is somewhere else).
+        """
+        j = d.joint
+        if not j.lower_rad - RANGE_MARGIN_RAD <= x <= j.upper_rad + RANGE_MARGIN_RAD:
+            return f"position {x:.3f} rad outside {j.name}'s range"
+        with self._cond:
+            if d.position_rad is None or d.last_tpdo_s is None:
+                return None
+            step = j.max_velocity_rad_s * JUMP_SLACK
+
+            def follows(x0: float, t0: float) -> bool:
+                return abs(x - x0) <= step * (max(0.0, now_s - t0) + JUMP_JITTER_S) + JUMP_TOLERANCE_RAD
+            if follows(d.position_rad, d.last_tpdo_s):
+                d.implausible_run, d.candidate = 0, None
+                return None
+            d.implausible_run = d.implausible_run + 1 if d.candidate and follows(*d.candidate) else 1
+            d.candidate = (x, now_s)
+            if d.implausible_run >= RESYNC_FRAMES:
+                d.implausible_run, d.candidate = 0, None
+                return None
+            return f"{j.name} jumped {x - d.position_rad:+.3f} rad in {1000 * (now_s - d.last_tpdo_s):.0f} ms"
 
     def _on_tpdo2(self, d: _Drive, counts: int) -> None:
         with self._cond:
@@ -379,6 +422,7 @@ class Cia402Master:
             if d.configured and (nmt_state == 0x00 or (nmt_state in REBOOTED_NMT_STATES and settled)):
                 # It rebooted (power, reset node, a restarted sim): its set-up is gone, the bring-up redoes it.
                 d.configured, d.state, d.statusword, d.next_try_s = False, None, None, 0.0
+                d.position_rad = d.last_tpdo_s = None  # it may come back anywhere: its next position is its word
                 log.warning("drive %s (node %d) rebooted (heartbeat: %s): setting it up again", d.joint.name,
                             d.joint.node_id, ob.HEARTBEAT_STATES.get(nmt_state, nmt_state))
 
@@ -592,6 +636,7 @@ class Cia402Master:
                                      "last_emcy": None if d.last_emcy is None else f"0x{d.last_emcy.code:04X}"}
                       for d in self.drives}
             return {"drives": drives, "cycles": self.cycles, "frames": self.frames, "rejected": self.rejected,
+                    "implausible": self.implausible,
                     "foreign": self.foreign, "ignored": self.ignored, "rejected_targets": self.rejected_targets,
                     "send_errors": self.send_errors, "reasons": dict(self.reasons)}
 
