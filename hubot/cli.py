@@ -100,7 +100,7 @@ def cmd_status(args: argparse.Namespace) -> int:
                 by_state.setdefault(j["drive_state"] or "not heard", []).append(n)
             print("drives   " + "; ".join(f"{state}: {', '.join(names) if len(names) < len(drives) else 'all'}"
                                           for state, names in by_state.items()))
-            emcy = [f"{n} {j['last_emcy']}" for n, j in drives.items() if j.get("last_emcy")]
+            emcy = [f"{n} {j['last_emcy']}" for n, j in drives.items() if j.get("last_emcy") not in (None, "0x0000")]
             if emcy:
                 print(f"drives   last EMCY: {', '.join(emcy)}")
     s = st.get("sim")
