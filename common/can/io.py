@@ -8,7 +8,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from typing import Callable, Iterable, Iterator
+from typing import Callable, Iterator
 
 import can
 
@@ -105,10 +105,6 @@ class Sender:
                 return False
             self.sent += 1
             return True
-
-    def send_all(self, frames: Iterable[can.Message]) -> int:
-        """Send several frames; the number that went out."""
-        return sum(self.send(m) for m in frames)
 
     def send_batch(self, frames: list[can.Message], allow: Callable[[], bool] | None = None) -> int:
         """Several frames in one write where the bus can (the bridge client's ``send_many``), else one by one.

@@ -20,7 +20,6 @@ from can_remote.protocol import BINARY_MESSAGE_TYPE, BINARY_MSG_STRUCT, IS_EXTEN
 from can_remote.websocket import get_accept_key
 
 from common.can.fast_websocket import FastWebSocket
-
 from common.errors import BusError
 
 #: The handshake header that carries the token.

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from common.can import protocol as proto
+from common.can.plausibility import JUMP_SLACK, RANGE_MARGIN_RAD, RESYNC_FRAMES, step_limit_rad
 from common.joints import Joint
 
 log = logging.getLogger(__name__)
@@ -26,17 +27,8 @@ Emit = Callable[..., None]
 #: This many sequence breaks of one node within the window mean two sources (a reboot makes one).
 SEQUENCE_BREAKS_FORGED = 3
 SEQUENCE_WINDOW_S = 1.0
-#: A position step is plausible up to SLACK x max speed x (interval + JITTER_S) + TOLERANCE_RAD.
-JUMP_SLACK = 1.5
-JUMP_JITTER_S = 0.02
-JUMP_TOLERANCE_RAD = 0.02
-#: A servo never reports a position this far outside its limits (rad).
-RANGE_MARGIN_RAD = 0.1
 #: Commands (re)start to a servo only after this many state frames in sequence that agree with each other.
 TRUST_FRAMES = 3
-#: After this many implausible frames in a row that agree with each other (and no sign of a second
-#: source within the window), the servo really is somewhere else: take its word.
-RESYNC_FRAMES = 5
 
 
 @dataclass
@@ -127,7 +119,7 @@ def suspect(h: JointHealth, now_s: float) -> bool:
 
 
 def _step_limit(h: JointHealth, dt_s: float) -> float:
-    return JUMP_SLACK * h.max_velocity_rad_s * (max(0.0, dt_s) + JUMP_JITTER_S) + JUMP_TOLERANCE_RAD
+    return step_limit_rad(h.max_velocity_rad_s, dt_s)
 
 
 def resync_run(h: JointHealth, frame: proto.JointStateFrame | proto.WheelStateFrame, now_s: float) -> bool:
@@ -138,7 +130,7 @@ def resync_run(h: JointHealth, frame: proto.JointStateFrame | proto.WheelStateFr
     else:
         h.implausible_run = 1
     h.candidate = (value, now_s)
-    return h.implausible_run >= RESYNC_FRAMES and not suspect(h, now_s)
+    return h.implausible_run >= RESYNC_FRAMES and not suspect(h, now_s)  # and no sign of a second source
 
 
 def out_of_range(h: JointHealth, frame: proto.JointStateFrame | proto.WheelStateFrame) -> bool:

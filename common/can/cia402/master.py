@@ -11,7 +11,7 @@ with the same table (``states``) as the sim's drives.
 """
 from __future__ import annotations
 
-import dataclasses
+import copy
 import logging
 import math
 import struct
@@ -27,6 +27,7 @@ import canopen
 from canopen.emcy import EmcyError
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
+from common.can import plausibility
 from common.can.cia402 import Cia402Error
 from common.can.cia402 import objects as ob
 from common.can.cia402.states import (CW_FAULT_RESET, Command, State, command_toward, controlword,
@@ -50,10 +51,6 @@ CONFIG_WORKERS = 4
 BRING_UP_POLL_S = 0.2
 BRING_UP_RETRY_S = 1.0
 BRING_UP_PROBE_S = 5.0
-#: A TPDO1 position is plausible up to SLACK x max speed x (interval + JITTER_S) + TOLERANCE_RAD, within the joint's
-#: range +- RANGE_MARGIN_RAD; RESYNC_FRAMES implausible frames that follow each other are the drive's word (the
-#: Hubot protocol's rule, motion_cpu/actuation/bus_watch.py).
-JUMP_SLACK, JUMP_JITTER_S, JUMP_TOLERANCE_RAD, RANGE_MARGIN_RAD, RESYNC_FRAMES = 1.5, 0.02, 0.02, 0.1, 5
 #: The PDO layouts this master maps (``ob.RPDO1_MAP``, ``ob.TPDO1_MAP``, ``ob.TPDO2_MAP``), little-endian.
 RPDO1_STRUCT = struct.Struct("<Hi")
 TPDO1_STRUCT = struct.Struct("<Hi")
@@ -387,26 +384,23 @@ class Cia402Master:
     def _implausible(self, d: _Drive, x: float, now_s: float) -> str | None:
         """Why a position actual cannot be this drive's (None: it can): outside its range, or faster than the joint.
 
-        The Hubot protocol's rule (``motion_cpu/actuation/bus_watch.py``): a step is plausible up to
-        JUMP_SLACK x max speed x (interval + JUMP_JITTER_S) + JUMP_TOLERANCE_RAD. A run of RESYNC_FRAMES
-        implausible frames that follow each other is the drive's word (it really is somewhere else).
+        The same rule as the Hubot protocol's JointStates (``common/can/plausibility.py``).
         """
         j = d.joint
-        if not j.lower_rad - RANGE_MARGIN_RAD <= x <= j.upper_rad + RANGE_MARGIN_RAD:
+        if not plausibility.in_range(j, x):
             return f"position {x:.3f} rad outside {j.name}'s range"
         with self._cond:
             if d.position_rad is None or d.last_tpdo_s is None:
                 return None
-            step = j.max_velocity_rad_s * JUMP_SLACK
 
             def follows(x0: float, t0: float) -> bool:
-                return abs(x - x0) <= step * (max(0.0, now_s - t0) + JUMP_JITTER_S) + JUMP_TOLERANCE_RAD
+                return abs(x - x0) <= plausibility.step_limit_rad(j.max_velocity_rad_s, now_s - t0)
             if follows(d.position_rad, d.last_tpdo_s):
                 d.implausible_run, d.candidate = 0, None
                 return None
             d.implausible_run = d.implausible_run + 1 if d.candidate and follows(*d.candidate) else 1
             d.candidate = (x, now_s)
-            if d.implausible_run >= RESYNC_FRAMES:
+            if d.implausible_run >= plausibility.RESYNC_FRAMES:
                 d.implausible_run, d.candidate = 0, None
                 return None
             return f"{j.name} jumped {x - d.position_rad:+.3f} rad in {1000 * (now_s - d.last_tpdo_s):.0f} ms"
@@ -606,7 +600,7 @@ class Cia402Master:
     def snapshot(self) -> list[_Drive]:
         """A copy of every drive's record, taken under the lock (for a caller's own bookkeeping)."""
         with self._cond:
-            return [dataclasses.replace(d) for d in self.drives]
+            return [copy.copy(d) for d in self.drives]
 
     def states(self) -> dict[str, State | None]:
         with self._cond:
