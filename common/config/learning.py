@@ -179,9 +179,8 @@ class Ssga2Config:
     #: targets (``bench/bench_ablation_ga.py``), and 0.1 plans as well as 0.2 in ~15-25 % less time.
     ga_share: float = 0.1
     #: The GA phase's share when SSGA-2 starts from a node's best trajectory (eq. 6, a warm start): the
-    #: initial population is already near a solution, and the local search finishes it. 0.05 reached a
-    #: cold start's final fitness after a median 0.22 of its evaluations, 0.1 after 0.78
-    #: (``bench/bench_repetition.py``).
+    #: initial population is already near a solution, and the local search finishes it (what it saves:
+    #: ``bench/bench_repetition.py``, docs/benchmarks.md, "The trial loop").
     warm_ga_share: float = 0.05
     #: Share of the initial draws taken uniformly within the joint limits instead of around
     #: theta^INIT (eq. 6) and kept out of the evolution: a pool of local-search starts in the other
