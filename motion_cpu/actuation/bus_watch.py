@@ -43,6 +43,9 @@ class JointHealth:
     upper_rad: float = math.inf
     position_rad: float | None = None
     velocity_rad_s: float | None = None
+    #: A CiA 402 drive's held set-point (its master's last target); a restart begins there, not at
+    #: the measured pose, so the commanded stream never steps back to where the drive lags.
+    hold_rad: float | None = None
     watchdog_hold: bool = False
     estop_latched: bool = False
     clamped: bool = False

@@ -67,6 +67,7 @@ class Cia402Joints:
             h.velocity_rad_s = d.velocity_rad_s
             h.drive_state = d.state.value if d.state is not None else None
             h.drive_enabled = d.configured and d.state is State.OPERATION_ENABLED
+            h.hold_rad = d.sent_rad if h.drive_enabled else None
             h.estop_latched = d.state is State.QUICK_STOP_ACTIVE
             h.watchdog_hold = not h.drive_enabled
             h.heartbeat_state = h.drive_state or ("not set up" if not d.configured else "not heard")

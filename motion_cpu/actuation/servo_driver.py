@@ -347,8 +347,9 @@ class ServoDriver:
                 self._limiters[nid].reset({})
                 self.targets[h.name] = 0.0
             elif h.position_rad is not None:
-                self._limiters[nid].reset({h.name: h.position_rad})
-                self.targets[h.name] = h.position_rad
+                start = h.hold_rad if h.hold_rad is not None else h.position_rad
+                self._limiters[nid].reset({h.name: start})
+                self.targets[h.name] = start
         if nodes:
             self.reseeds += 1
         self._reseed_all = False

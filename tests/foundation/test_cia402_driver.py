@@ -102,11 +102,18 @@ def test_every_commanded_target_keeps_the_joints_velocity_and_acceleration_limit
     assert rig.driver.release_estop()[0]
     rig.wanted["r_elbow"] = 0.4
     wait_for(lambda: abs((rig.driver.measured()["r_elbow"] or 0.0) - 0.4) < 0.01, 10, "the elbow at 0.4 rad")
+    assert_elbow_stream_within_limits(rig, t0)
+
+
+def assert_elbow_stream_within_limits(rig: Rig, t0: float) -> None:
+    """The elbow's RPDO targets since ``t0`` step no faster, and change step no faster, than the joint may."""
     period = 1.0 / rig.cfg.can.command_rate_hz
     count = 1.0 / rig.cfg.cia402.counts_per_rad_of("r_elbow")
+    pause_s = rig.cfg.can.watchdog_timeout_ms / 1000.0
     # A drive follows its target only in Operation Enabled: the RPDOs count while the elbow's last TPDO1
-    # (in arrival order on the same bus) said so, and a quick stop or a master-lost stop restarts the count.
-    steps, accels, prev, state = [], [], None, None
+    # (in arrival order on the same bus) said so, and a quick stop, a master-lost stop or a pause of the
+    # stream longer than the watchdog (the driver restarts at rest: stream_paused) restarts the count.
+    steps, accels, prev, state, last_t = [], [], None, None, None
     for t, m in list(rig.listener.frames):
         if t < t0:
             continue
@@ -118,9 +125,11 @@ def test_every_commanded_target_keeps_the_joints_velocity_and_acceleration_limit
         if m.arbitration_id != ob.RPDO1_BASE + ELBOW.node_id or len(m.data) != 6:
             continue
         cw, counts = struct.unpack_from("<Hi", m.data)
-        if cw != ENABLE_OPERATION or state is not State.OPERATION_ENABLED:
+        paused, last_t = last_t is not None and t - last_t > pause_s, t
+        if cw != ENABLE_OPERATION or state is not State.OPERATION_ENABLED or paused:
             prev = None
-            continue
+            if cw != ENABLE_OPERATION or state is not State.OPERATION_ENABLED:
+                continue
         x = counts * count
         if prev is not None:
             steps.append(x - prev[0])
@@ -130,6 +139,22 @@ def test_every_commanded_target_keeps_the_joints_velocity_and_acceleration_limit
     assert len(steps) > 100 and max(abs(s) for s in steps) > 0.5 * ELBOW.max_velocity_rad_s * period  # it moved
     assert max(abs(s) for s in steps) <= ELBOW.max_velocity_rad_s * period + 2 * count
     assert max(abs(a) for a in accels) <= ELBOW.max_acceleration_rad_s2 * period ** 2 + 4 * count
+
+
+def test_a_stalled_command_loop_restarts_from_the_drives_set_point_not_behind_it(rig):
+    """A stall longer than the watchdog mid-move: the stream restarts where the drive was sent, never back to where it lags."""
+    rig.wait_enabled()
+    t0 = time.monotonic()
+    for goal, stall_s in ((2.2, 0.075), (0.1, 0.075), (1.5, 0.2)):  # under and over the drives' consumer time
+        rig.wanted["r_elbow"] = goal
+        time.sleep(0.2)  # at full speed by now
+        with rig.driver._lock:  # the command loop waits here, as in a stalled process
+            time.sleep(stall_s)
+        time.sleep(0.2)
+    wait_for(lambda: any(k == "stream_paused" for k, _ in rig.events), 5, "a stream_paused event")
+    rig.wanted["r_elbow"] = 0.4
+    wait_for(lambda: abs((rig.driver.measured()["r_elbow"] or 0.0) - 0.4) < 0.01, 10, "the elbow at 0.4 rad")
+    assert_elbow_stream_within_limits(rig, t0)
 
 
 def test_estop_quick_stops_every_drive_and_release_restarts_from_the_measured_pose(rig):

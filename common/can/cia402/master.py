@@ -91,7 +91,8 @@ class _Drive:
     goal: State = State.OPERATION_ENABLED
     #: The requested target (rad, clamped); None: hold where the drive was enabled.
     want_rad: float | None = None
-    #: The target last sent (rad): the measured position while not enabled, so an enable never jumps.
+    #: The target last sent (rad): the measured position while not enabled, so an enable never jumps;
+    #: the driver's limiter (re)starts here (``JointHealth.hold_rad``), so its stream and this agree.
     sent_rad: float | None = None
     last_controlword: int = 0
     resets_left: int = 0
@@ -376,10 +377,13 @@ class Cia402Master:
                 self.on_forged(d.joint.name, why)
             return
         with self._cond:
+            x = counts / d.counts_per_rad
             if state is not d.state:
                 log.info("drive %s (node %d): %s", d.joint.name, d.joint.node_id, state.value)
                 self._cond.notify_all()  # wait_states() waits on state changes only
-            d.statusword, d.state, d.position_rad, d.last_tpdo_s = sw, state, counts / d.counts_per_rad, now_s
+                if state is State.OPERATION_ENABLED:
+                    d.sent_rad, d.want_rad = x, None  # enabled here: hold where this frame says it is
+            d.statusword, d.state, d.position_rad, d.last_tpdo_s = sw, state, x, now_s
 
     def _implausible(self, d: _Drive, x: float, now_s: float) -> str | None:
         """Why a position actual cannot be this drive's (None: it can): outside its range, or faster than the joint.
