@@ -12,6 +12,7 @@ import time
 import can
 import pytest
 
+from common.can.cia402 import master as master_module
 from common.can.cia402 import objects as ob
 from common.can.cia402.states import CW_FAULT_RESET, State, decode_statusword
 from common.config import load_config
@@ -77,10 +78,13 @@ def rig():
     r.close()
 
 
-def test_drives_that_start_after_the_driver_are_set_up_enabled_and_follow_the_source():
+def test_drives_that_start_after_the_driver_are_set_up_enabled_and_follow_the_source(monkeypatch):
+    # A silent drive is probed only every BRING_UP_PROBE_S; one heard (its boot-up) is set up at once,
+    # so with the probe a minute away the drives still come up within the wait below.
+    monkeypatch.setattr(master_module, "BRING_UP_PROBE_S", 60.0)
     r = Rig(start_drives=False)
     try:
-        time.sleep(0.3)  # motion first, the sim later: nobody answers yet
+        time.sleep(2 * r.cfg.cia402.sdo_timeout_s + 0.3)  # motion first, the sim later: the first probes go unanswered
         assert all(s is None for s in r.drive_states().values())
         r.start_drives()
         r.wait_enabled()

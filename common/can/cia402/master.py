@@ -415,6 +415,8 @@ class Cia402Master:
 
     def _on_heartbeat(self, d: _Drive, nmt_state: int) -> None:
         with self._cond:
+            if not d.configured and (d.last_heartbeat_s is None or nmt_state == 0x00):
+                d.next_try_s = 0.0  # heard (or booted) while waiting for a probe: set it up now, not at the next
             d.last_heartbeat_s = d.node.nmt.timestamp
             settled = d.started_s is None or time.monotonic() - d.started_s > START_SETTLE_S
             if d.configured and (nmt_state == 0x00 or (nmt_state in REBOOTED_NMT_STATES and settled)):
