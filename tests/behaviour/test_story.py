@@ -1,6 +1,7 @@
 """The paper's story in real processes with no operator (sim, sensing, motion, CAN bridge, mode auto):
 the person starts out of view; the robot finds them, centres them, learns two novel gestures by
-imitation, and answers a repeated one on both arms. Asserted from Zenoh events and sim truth."""
+imitation, and answers a repeated one on both arms; on either servo protocol (the Hubot protocol,
+or the joints as CiA 402 drives). Asserted from Zenoh events and sim truth."""
 from __future__ import annotations
 
 import json
@@ -74,8 +75,9 @@ def _the_story(story: Story) -> tuple[dict, list[dict], dict]:
     return changed, trials, answer
 
 
-def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp_path):
-    stack = Stack(tmp_path, camera=True, extra=SCENE)
+@pytest.mark.parametrize("protocol", ["hubot", "cia402"])
+def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp_path, protocol):
+    stack = Stack(tmp_path, camera=True, extra=SCENE + ["--set", f"can.protocol={protocol}"])
     story = Story(stack)
     try:
         try:
