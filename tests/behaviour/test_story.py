@@ -91,11 +91,14 @@ def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp
         story.close()
         codes = stack.close()
     assert all(c == 0 for c in codes.values()), codes
-    # The person entered outside the view: no pixel of them in the frames of their first second.
+    # The person entered, and stood, outside the view of the head at rest: the robot had to turn to see
+    # them. (Whether the sweeping head happens to face their path as they walk in depends on when the
+    # servos came up, so the check is on the room, not on the frames of their first second.)
+    half_fov = np.radians(stack.cfg.camera.hfov_deg) / 2
     present = [t for t in truth if t.get("person") and t["person"].get("state") not in (None, "absent")]
-    entry_s = present[0]["sim_time_s"]
-    early = [t for t in present if t["sim_time_s"] < entry_s + 1.0]
-    assert early and all(t["person"].get("centroid_px") is None for t in early), "the person entered in view"
+    standing = [t for t in present if t["person"]["state"] == "pause"]
+    assert present and abs(present[0]["person"]["bearing_rad"]) > half_fov, present[:1]
+    assert standing and all(abs(t["person"]["bearing_rad"]) > half_fov for t in standing)
     # Search found and centred them before interaction began: sim truth over the hold before the event,
     # picked by the wall-clock stamps both processes put on (the two keys may arrive out of step).
     window = [t for t in truth if changed["stamp"] - CENTRED_HOLD_S <= t["stamp"] <= changed["stamp"]]
