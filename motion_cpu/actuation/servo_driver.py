@@ -1,18 +1,17 @@
 """The servo side of the motion CPU: stream commands through the trajectory generator, watch a hostile bus.
 
-Every command goes source -> ``JointLimiter.step`` -> clamp -> JointCommand/WheelCommand
-with this process's controller session. NaN is rejected (the last good target stays). The
-driver never receives its own frames, so any controller frame it sees is foreign: it is
+Every command goes source -> ``JointLimiter.step`` -> clamp -> a protocol link, which puts it
+on the wire: :class:`~motion_cpu.actuation.hubot_link.HubotLink` (JointCommand/WheelCommand
+with this process's controller session) or, with ``can.protocol = cia402``, the joints'
+:class:`~motion_cpu.actuation.cia402_joints.Cia402Joints` (CiA 402 drives; the wheels stay on
+the Hubot link). NaN is rejected (the last good target stays). A foreign controller frame is
 counted, raised as an event and latches the e-stop on every servo (an attack: only the
 operator releases it); a forged state puts the driver in a safe hold (the measured pose).
 Both are decided by :class:`~motion_cpu.actuation.safety.Safety`. After any pause the
-limiter restarts from the measured pose, so nothing jumps. With ``can.protocol = cia402`` the
-joints' frames go through :class:`~motion_cpu.actuation.cia402_joints.Cia402Joints` (CiA 402
-drives; the wheels stay here on the Hubot protocol). See docs/can.md.
+limiter restarts from the measured pose, so nothing jumps. See docs/can.md.
 """
 from __future__ import annotations
 
-import itertools
 import logging
 import math
 import secrets
@@ -23,16 +22,15 @@ from typing import Callable, Mapping
 import can
 import numpy as np
 
-from common.can import protocol as proto
 from common.can.io import FixedRateLoop, Receiver, Sender
 from common.config.cia402 import Cia402Config
 from common.config.network import CanConfig
-from common.errors import CanFrameError
 from common.joints import BY_NAME, JOINTS, NEUTRAL_POSE_RAD, WHEELS
 from common.ratelimit import RateLimitedLog
 from motion_cpu.actuation import bus_watch as bw
 from motion_cpu.actuation.bus_watch import EventLimiter, JointHealth
 from motion_cpu.actuation.cia402_joints import Cia402Joints
+from motion_cpu.actuation.hubot_link import HubotLink
 from motion_cpu.actuation.limiter import JointLimiter
 from motion_cpu.actuation.safety import BUS, OPERATOR, Safety
 
@@ -42,7 +40,6 @@ log = logging.getLogger(__name__)
 TrajectorySource = Callable[[float], Mapping[str, float]]
 ALL = (*JOINTS, *WHEELS)
 BY_ANY_NAME = {j.name: j for j in ALL}
-FRAME_KIND = {proto.JointCommandFrame: "JointCommand", proto.WheelCommandFrame: "WheelCommand"}
 
 __all__ = ["JointHealth", "ServoDriver", "TrajectorySource"]
 
@@ -79,15 +76,10 @@ class ServoDriver:
         #: The e-stop latch and the safe hold live there; this driver only sends what they decide.
         self.safety = safety or Safety(clock=clock, emit=emit)
         self.safety.attach(self._send_engage, self._send_release)
-        self._released_s: float | None = None
-        self._last_estop_s = 0.0
         self._reseed_all = False
         self._reseed_nodes: set[int] = set()
         self.foreign_frames: dict[str, int] = {"JointCommand": 0, "WheelCommand": 0, "EStop": 0}
-        self.forged_states = 0
-        self.implausible_states = 0
         self.rejected_targets = 0
-        self.rejected_frames = 0
         self.source_errors = 0
         self.cycle_errors = 0
         self.reseeds = 0
@@ -99,11 +91,14 @@ class ServoDriver:
         self._lateness = np.full(LOOP_STATS_TICKS, np.nan)
         self._ticks = 0
         self._loop: FixedRateLoop | None = None
-        self._counter = 0
-        self._estop_counter = itertools.count(1)
         self._last_ok_send_s: float | None = None
         self._rlog = RateLimitedLog(log)
         self._tx = Sender(bus, "servo-tx")
+        #: The Hubot protocol's frames: every node's, or (with CiA 402 drives) the wheels' and the EStop.
+        self.hubot = HubotLink(self._tx, self.session, self.health, self._lock, self.safety, self.events,
+                               heartbeat_timeout_s=self.heartbeat_timeout_s,
+                               estop_repeat_s=1.0 / cfg.heartbeat_rate_hz, reseed=self._request_reseed_locked,
+                               on_foreign=self._foreign_frame, clock=clock)
         self._stop = threading.Event()
         self._rx: Receiver | None = None
         self._tx_thread = threading.Thread(target=self._tx_loop, name="servo-tx", daemon=True)
@@ -111,7 +106,7 @@ class ServoDriver:
         self.drives: Cia402Joints | None = None
         if cfg.protocol == "cia402":
             self.drives = Cia402Joints(bus, cia402 or Cia402Config(), cfg.command_rate_hz, self.safety,
-                                       self.events, self._foreign_on_drives)
+                                       self.events, lambda kind, reason: self._foreign_frame(kind, reason, {}, True))
 
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> "ServoDriver":
@@ -155,6 +150,19 @@ class ServoDriver:
         return self._tx.errors
 
     @property
+    def rejected_frames(self) -> int:
+        """Frames the Hubot protocol could not decode (the CiA 402 master counts its own)."""
+        return self.hubot.rejected_frames
+
+    @property
+    def forged_states(self) -> int:
+        return self.hubot.forged_states
+
+    @property
+    def implausible_states(self) -> int:
+        return self.hubot.implausible_states
+
+    @property
     def safe_hold(self) -> bool:
         """True while the driver holds the measured pose (after forged frames) until the safety clears it."""
         return self.safety.holding
@@ -173,14 +181,13 @@ class ServoDriver:
         return self.safety.release()
 
     def _send_engage(self) -> None:
-        """The EStop frame (the safety has closed the gate already: no command frame follows it).
+        """The stop on the wire (the safety has closed the gate already: no command frame follows it).
 
         CiA 402 drives get their quick stop first (controlwords and a SYNC), then the Hubot EStop for the wheels.
         """
         if self.drives is not None:
             self.drives.quick_stop()
-        self._tx.send(proto.encode_estop(True, next(self._estop_counter), session=self.session))
-        self._last_estop_s = self.clock()
+        self.hubot.quick_stop()
 
     def _send_release(self, unlatch: Callable[[], None]) -> None:
         """Release the latch with this session; the limiter restarts at rest at the measured pose.
@@ -188,12 +195,10 @@ class ServoDriver:
         The servos stay where they are until the source asks for something else (the
         coordinator holds the measured pose until it restarts a behaviour).
         """
-        now = self.clock()
         with self._cycle_lock:
             with self._lock:
                 self._reseed_everything_locked()
-                self._released_s = now
-            self._tx.send(proto.encode_estop(False, next(self._estop_counter), session=self.session))
+            self.hubot.release()
             if self.drives is not None:
                 self.drives.release()  # fault reset and re-enable at the measured position
             unlatch()
@@ -242,9 +247,7 @@ class ServoDriver:
             self._last_ok_send_s = None
             if self.drives is not None:
                 self.drives.idle(now_s)
-            if now_s - self._last_estop_s >= 1.0 / self.cfg.heartbeat_rate_hz:
-                self._tx.send(proto.encode_estop(True, next(self._estop_counter), session=self.session))
-                self._last_estop_s = now_s  # repeat the latch so a servo that rebooted hears it
+            self.hubot.idle(now_s)
             return
         silent_s = 0.0 if self._last_ok_send_s is None else now_s - self._last_ok_send_s
         if gap_s > self.watchdog_s or silent_s > self.watchdog_s:
@@ -256,10 +259,9 @@ class ServoDriver:
             self._apply_reseeds_locked()
             holding = self.safety.holding
         wanted = {} if holding else self._wanted(sample_s)
-        self._counter = (self._counter + 1) & 0xFF
         attempted = sent = 0
         drive_targets: dict[str, float] = {}
-        batch: list[tuple[can.Message, str, float]] = []
+        hubot_targets: dict[str, float] = {}
         for j in ALL:
             h = self.health[j.node_id]
             if not self._streamable(h):
@@ -279,18 +281,12 @@ class ServoDriver:
             if self.drives is not None and not h.wheel:
                 drive_targets[j.name] = j.clamp(value)  # sent below, as RPDOs before this period's SYNC
                 continue
-            if h.wheel:
-                value = max(-j.max_velocity_rad_s, min(j.max_velocity_rad_s, value))
-                msg = proto.encode_wheel_command(j.node_id, value, self._counter, session=self.session)
-            else:
-                value = j.clamp(value)
-                msg = proto.encode_command(j.node_id, value, j.max_velocity_rad_s, self._counter, session=self.session)
-            batch.append((msg, j.name, value))
-        if batch:  # one write for the cycle where the bus batches (the bridge); the latch is checked under its lock
-            n = self._tx.send_batch([m for m, _, _ in batch], allow=self._commands_allowed)
-            for _, name, value in batch[:n]:
-                self.sent[name] = value
-            sent += n
+            hubot_targets[j.name] = (max(-j.max_velocity_rad_s, min(j.max_velocity_rad_s, value)) if h.wheel
+                                     else j.clamp(value))
+        if hubot_targets:  # one write for the cycle where the bus batches (the bridge); the latch is checked under its lock
+            for name in self.hubot.command(hubot_targets, allow=self._commands_allowed):
+                self.sent[name] = hubot_targets[name]
+                sent += 1
         if self.drives is not None:
             taken = self.drives.command(drive_targets if self._commands_allowed() else {}, now_s)
             if taken:
@@ -335,6 +331,13 @@ class ServoDriver:
         return dict(self.targets)
 
     # -- re-seeding: start the limiter from the measured pose -----------------------------------
+    def _request_reseed_locked(self, node_id: int | None) -> None:
+        """A link's word (under the lock): restart this node's limiter (None: every node's) at the next cycle."""
+        if node_id is None:
+            self._reseed_all = True
+        else:
+            self._reseed_nodes.add(node_id)
+
     def _reseed_everything_locked(self) -> None:
         self._reseed_all = True
         self._apply_reseeds_locked()
@@ -375,112 +378,25 @@ class ServoDriver:
 
     # -- the feedback path ------------------------------------------------------------------------
     def handle(self, msg: can.Message, now_s: float) -> None:
-        """Take one frame from the bus: update health, or flag a foreign or forged frame."""
+        """Take one frame from the bus to the link whose ID it is: health, or a foreign or forged frame."""
         if self.drives is not None and self.drives.owns(msg.arbitration_id):
             self.drives.handle(msg, now_s)
-            return
-        try:
-            frame = proto.decode(msg)
-        except CanFrameError as err:
-            self.rejected_frames += 1
-            self._rlog.warning("frame", "rejected CAN frame: %s", err)
-            return
-        if isinstance(frame, proto.CONTROLLER_FRAMES):
-            self._foreign(frame)
-        elif isinstance(frame, proto.HeartbeatFrame):
-            self._heartbeat(frame, now_s)
         else:
-            self._state(frame, now_s)
+            self.hubot.handle(msg, now_s)
 
-    def _enter_safe_hold_locked(self, reason: str) -> None:
-        if self.safety.forged("forged_state", reason):
-            self._reseed_all = True  # stop where the servos are, not where the stream was going
+    def _foreign_frame(self, kind: str, reason: str, detail: dict, attack: bool) -> None:
+        """A controller frame this process did not send, on either protocol: counted, an event, and the latch.
 
-    def _foreign(self, frame: proto.Frame) -> None:
-        """A controller frame this process did not send (it never receives its own).
-
-        Another node's EStop engage is mirrored (anyone may stop the robot); a foreign release or
-        command is an attack: the e-stop latches on every servo at once, the operator releases it.
+        An attack latches the e-stop for the operator to release; another node's EStop engage is mirrored.
         """
-        if isinstance(frame, proto.EStopFrame):
-            kind, detail = "EStop", {"engage": frame.engage, "session": frame.session}
+        if attack:
+            self.safety.attack(f"foreign {kind}", reason)
         else:
-            kind = FRAME_KIND[type(frame)]
-            detail = {"joints": [proto.BUS_NODES[frame.node_id].name], "session": frame.session}
-        if isinstance(frame, proto.EStopFrame) and frame.engage:
-            self.safety.engage(BUS, "EStop frame from another node")
-        else:
-            self.safety.attack(f"foreign {kind}", f"foreign {kind} on the bus")
-        with self._lock:
-            self.foreign_frames[kind] += 1
-            counts = dict(self.foreign_frames)
-        self.events("foreign_frame", frame=kind, foreign_frames=counts, **detail)
-
-    def _foreign_on_drives(self, kind: str, reason: str) -> None:
-        """A frame on the CiA 402 master's own COB-IDs (RPDO, SYNC, NMT, SDO request): an attack."""
-        self.safety.attack(f"foreign {kind}", reason)
+            self.safety.engage(BUS, reason)
         with self._lock:
             self.foreign_frames[kind] = self.foreign_frames.get(kind, 0) + 1
             counts = dict(self.foreign_frames)
-        self.events("foreign_frame", frame=kind, foreign_frames=counts)
-
-    def _heartbeat(self, frame: proto.HeartbeatFrame, now_s: float) -> None:
-        with self._lock:
-            h = self.health[frame.node_id]
-            forged = h.alive_flag and bw.sequence_break(h, frame.counter, h.hb_counter, now_s)
-            h.hb_counter = frame.counter
-            h.last_heartbeat_s = now_s
-            h.heartbeat_state = proto.HB_NAMES[frame.state]
-            if forged:
-                self.forged_states += 1
-                self._enter_safe_hold_locked("forged_frames")
-        if forged:
-            self.events("forged_state", joints=[h.name], reason="heartbeat counter breaks: two sources")
-
-    def _state(self, frame: proto.JointStateFrame | proto.WheelStateFrame, now_s: float) -> None:
-        reason, take, mirror = None, True, False
-        with self._lock:
-            h = self.health[frame.node_id]
-            last_counter, h.state_counter = h.state_counter, frame.counter
-            follows = bw.follow_run(h, frame, last_counter, now_s)
-            if bw.out_of_range(h, frame):
-                self.implausible_states += 1
-                take, reason = False, "outside the joint's range"
-            elif not h.streaming:
-                # Not commanded (booting, lost, returning): only a run of frames that follow each other counts,
-                # and the stream (re)starts from its last one.
-                take = follows and bw.trusted(h)
-            else:
-                if bw.sequence_break(h, frame.counter, last_counter, now_s):
-                    reason = "state counter breaks: two sources"
-                if bw.implausible(h, frame, now_s):
-                    self.implausible_states += 1
-                    if bw.resync_run(h, frame, now_s):
-                        self._reseed_nodes.add(frame.node_id)  # the servo really is there: take it, restart there
-                    else:
-                        take, reason = False, reason or "implausible jump"
-                if take and bw.suspect(h, now_s):
-                    take = False  # two sources interleave: whose frame this is nobody can tell; the pose stays
-            if reason is not None:
-                self.forged_states += 1
-                self._enter_safe_hold_locked("forged_frames")
-            if take:
-                h.implausible_run, h.candidate = 0, None
-                if frame.watchdog_hold and not h.watchdog_hold:
-                    self._reseed_nodes.add(frame.node_id)  # it held on its watchdog: restart from where it is
-                if not h.wheel:
-                    h.position_rad = frame.position_rad
-                h.velocity_rad_s = frame.velocity_rad_s
-                h.watchdog_hold, h.estop_latched, h.clamped = frame.watchdog_hold, frame.estop_latched, frame.clamped
-                h.last_state_s = now_s
-                mirror = (frame.estop_latched and not self.safety.latched
-                          and (self._released_s is None or now_s - self._released_s > self.heartbeat_timeout_s))
-        if reason is not None:
-            self.events("forged_state", joints=[h.name], reason=reason)
-        if mirror:
-            # Latched by another node: stop streaming at once and keep the latch ours until released.
-            self.safety.engage(BUS, f"{h.name} reports an e-stop latched elsewhere")
-            self.events("estop_latched_elsewhere", joints=[h.name])
+        self.events("foreign_frame", frame=kind, foreign_frames=counts, **detail)
 
     # -- reports ----------------------------------------------------------------------------------
     def measured(self) -> dict[str, float | None]:
