@@ -1,7 +1,8 @@
 """Encode and decode servo frames with the DBC file ``hubot.dbc``, the single source of truth.
 
-Frame IDs (classic CAN, 11-bit): EStop 0x001; JointState/WheelState 0x180+node;
-JointCommand/WheelCommand 0x200+node; Heartbeat 0x700+node. Nodes 1-12 are joint servos,
+Frame IDs (classic CAN, 11-bit), all below 0x080 so none is a CANopen pre-defined one: EStop
+0x001; JointCommand/WheelCommand 0x010+node; JointState/WheelState 0x030+node; Heartbeat
+0x050+node (priority in that order). Nodes 1-12 are joint servos,
 13-14 the drive wheels. Commands and the EStop carry the controller ``Session``. See docs/can.md.
 """
 from __future__ import annotations
@@ -20,17 +21,20 @@ from common.joints import JOINTS, WHEELS, Joint
 
 DBC_PATH = Path(__file__).with_name("hubot.dbc")
 ESTOP_ID = 0x001
-STATE_BASE = 0x180
-COMMAND_BASE = 0x200
-HEARTBEAT_BASE = 0x700
+COMMAND_BASE = 0x010
+STATE_BASE = 0x030
+HEARTBEAT_BASE = 0x050
 
 #: Every node on the bus: the joint servos and the two wheels.
 BUS_NODES: dict[int, Joint] = {j.node_id: j for j in (*JOINTS, *WHEELS)}
 WHEEL_NODES = frozenset(w.node_id for w in WHEELS)
 #: With ``can.protocol = cia402`` the joints are CiA 402 drives (``common/can/cia402``); the Hubot protocol
-#: keeps these IDs: the EStop and the wheels' (nodes 13 and 14, which no CANopen node on the bus may take).
+#: keeps these IDs: the EStop and the wheels' (nodes 13 and 14). None is a CANopen ID, so a CANopen
+#: device may have any node ID, 13 and 14 too.
 WHEEL_FRAME_IDS = frozenset({ESTOP_ID} | {base + n for n in WHEEL_NODES
                                           for base in (STATE_BASE, COMMAND_BASE, HEARTBEAT_BASE)})
+#: Each node frame's (kind base, node) by frame ID.
+_BASE_AND_NODE = {base + n: (base, n) for n in BUS_NODES for base in (COMMAND_BASE, STATE_BASE, HEARTBEAT_BASE)}
 #: Session 0 means "none": a controller never uses it and a servo never adopts it.
 NO_SESSION = 0
 
@@ -211,7 +215,7 @@ def decode(msg: can.Message) -> Frame:
         raise CanFrameError(f"{spec.name}: cannot decode {data.hex()} ({err})") from None
     if fid == ESTOP_ID:
         return EStopFrame(engage=bool(sig["Engage"]), counter=int(sig["Counter"]), session=int(sig["Session"]))
-    base, node = fid & 0x780, fid & 0x07F
+    base, node = _BASE_AND_NODE[fid]
     wheel = node in WHEEL_NODES
     if base == COMMAND_BASE:
         if wheel:

@@ -154,7 +154,8 @@ def invalid_frames(n: int, seed: int) -> list[can.Message]:
     rng = random.Random(seed)
     out = []
     while len(out) < n:
-        fid = rng.choice([rng.randrange(0x800), 0x200 + rng.randrange(1, 13), 0x001, 0x180 + rng.randrange(1, 13)])
+        fid = rng.choice([rng.randrange(0x800), proto.COMMAND_BASE + rng.randrange(1, 13), 0x001,
+                          proto.STATE_BASE + rng.randrange(1, 13)])
         m = can.Message(arbitration_id=fid, data=bytes(rng.randrange(256) for _ in range(rng.randrange(9))),
                         is_extended_id=rng.random() < 0.1)
         try:

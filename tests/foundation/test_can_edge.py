@@ -56,8 +56,8 @@ BASELINE_AT = 2 * N // 5
 
 def malformed(rng: random.Random) -> can.Message:
     while True:
-        fid = rng.choice([rng.randrange(0x800), 0x200 + rng.choice(NODES + WHEEL_NODES), 0x001,
-                          0x180 + rng.choice(NODES)])
+        fid = rng.choice([rng.randrange(0x800), proto.COMMAND_BASE + rng.choice(NODES + WHEEL_NODES), 0x001,
+                          proto.STATE_BASE + rng.choice(NODES)])
         m = can.Message(arbitration_id=fid, data=bytes(rng.randrange(256) for _ in range(rng.randrange(9))),
                         is_extended_id=rng.random() < 0.1)
         try:

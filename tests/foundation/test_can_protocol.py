@@ -85,16 +85,16 @@ def test_out_of_range_positions_saturate_to_the_signal_range():
 
 
 @pytest.mark.parametrize("msg, reason", [
-    (can.Message(arbitration_id=0x203, data=b"\x00\x01", is_extended_id=False), "expected 7"),
-    (can.Message(arbitration_id=0x203, data=bytes(8), is_extended_id=False), "expected 7"),
-    (can.Message(arbitration_id=0x203, data=bytes(5), is_extended_id=False), "expected 7"),  # the pre-session layout
-    (can.Message(arbitration_id=0x20D, data=bytes(7), is_extended_id=False), "expected 5"),
+    (can.Message(arbitration_id=proto.COMMAND_BASE + 3, data=b"\x00\x01", is_extended_id=False), "expected 7"),
+    (can.Message(arbitration_id=proto.COMMAND_BASE + 3, data=bytes(8), is_extended_id=False), "expected 7"),
+    (can.Message(arbitration_id=proto.COMMAND_BASE + 3, data=bytes(5), is_extended_id=False), "expected 7"),  # the pre-session layout
+    (can.Message(arbitration_id=proto.COMMAND_BASE + 13, data=bytes(7), is_extended_id=False), "expected 5"),
     (can.Message(arbitration_id=0x001, data=bytes(2), is_extended_id=False), "expected 4"),
     (can.Message(arbitration_id=0x123, data=bytes(8), is_extended_id=False), "unknown frame ID"),
-    (can.Message(arbitration_id=0x203, data=bytes(5), is_extended_id=True), "extended ID"),
-    (can.Message(arbitration_id=0x203, is_remote_frame=True, dlc=5, is_extended_id=False), "remote frame"),
-    (can.Message(arbitration_id=0x203, is_error_frame=True, is_extended_id=False), "error frame"),
-    (can.Message(arbitration_id=0x703, data=bytes([9, 0]), is_extended_id=False), "not a known state"),
+    (can.Message(arbitration_id=proto.COMMAND_BASE + 3, data=bytes(5), is_extended_id=True), "extended ID"),
+    (can.Message(arbitration_id=proto.COMMAND_BASE + 3, is_remote_frame=True, dlc=5, is_extended_id=False), "remote frame"),
+    (can.Message(arbitration_id=proto.COMMAND_BASE + 3, is_error_frame=True, is_extended_id=False), "error frame"),
+    (can.Message(arbitration_id=proto.HEARTBEAT_BASE + 3, data=bytes([9, 0]), is_extended_id=False), "not a known state"),
 ])
 def test_malformed_frames_say_what_is_wrong(msg, reason):
     with pytest.raises(CanFrameError, match=reason):
@@ -105,7 +105,7 @@ def test_thousands_of_random_frames_only_ever_raise_canframeerror():
     rng = random.Random(1234)
     decoded = rejected = 0
     for _ in range(5000):
-        ids = [rng.randrange(0, 0x800), rng.choice(NODES + WHEEL_NODES) + rng.choice([0x180, 0x200, 0x700]),
+        ids = [rng.randrange(0, 0x800), rng.choice(NODES + WHEEL_NODES) + rng.choice([proto.STATE_BASE, proto.COMMAND_BASE, proto.HEARTBEAT_BASE]),
                proto.ESTOP_ID]
         msg = can.Message(arbitration_id=rng.choice(ids), data=bytes(rng.randrange(256) for _ in range(rng.randrange(9))),
                           is_extended_id=False)

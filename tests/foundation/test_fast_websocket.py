@@ -57,7 +57,7 @@ def test_a_batch_over_the_bridge_reaches_another_client_whole_and_in_order(tmp_p
                     got.append(m)
         t = threading.Thread(target=rx, daemon=True)
         t.start()
-        msgs = [can.Message(arbitration_id=0x200 + i % 12 + 1, data=bytes([i % 256] * (i % 9)), is_extended_id=False)
+        msgs = [can.Message(arbitration_id=0x010 + i % 12 + 1, data=bytes([i % 256] * (i % 9)), is_extended_id=False)
                 for i in range(300)]
         for k in range(0, 300, 13):
             sender.send_many(msgs[k:k + 13])

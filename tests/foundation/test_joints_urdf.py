@@ -62,6 +62,21 @@ def test_dbc_has_command_state_and_heartbeat_for_every_node():
     assert proto.ESTOP_ID == min(ids)
 
 
+def canopen_predefined_ids() -> set[int]:
+    """Every COB-ID of CANopen's pre-defined connection set (CiA 301) for nodes 1-127, and LSS."""
+    ids = {0x000, 0x080, 0x100, 0x7E4, 0x7E5}  # NMT, SYNC, TIME, LSS
+    for n in range(1, 128):
+        ids |= {0x080 + n, 0x700 + n, 0x580 + n, 0x600 + n}  # EMCY, heartbeat, SDO
+        ids |= {base + n for base in (0x180, 0x200, 0x280, 0x300, 0x380, 0x400, 0x480, 0x500)}  # TPDO/RPDO 1-4
+    return ids
+
+
+def test_no_hubot_frame_uses_a_canopen_id_so_both_protocols_share_a_wire():
+    ours = {m.frame_id for m in proto.database().messages}
+    assert len(ours) == 1 + 3 * len(proto.BUS_NODES)
+    assert not ours & canopen_predefined_ids(), sorted(hex(i) for i in ours & canopen_predefined_ids())
+
+
 def test_default_bus_load_is_under_40_percent():
     from common.config import load_config
     c = load_config(environ={}).can

@@ -99,9 +99,9 @@ def test_estop_latches_until_released(bank):
 
 def test_malformed_frames_are_counted_and_change_nothing(bank):
     before = targets(bank).copy()
-    bad = [can.Message(arbitration_id=0x203, data=b"\x01", is_extended_id=False),
+    bad = [can.Message(arbitration_id=proto.COMMAND_BASE + 3, data=b"\x01", is_extended_id=False),
            can.Message(arbitration_id=0x555, data=bytes(8), is_extended_id=False),
-           can.Message(arbitration_id=0x203, data=bytes(7), is_extended_id=True)]
+           can.Message(arbitration_id=proto.COMMAND_BASE + 3, data=bytes(7), is_extended_id=True)]
     for m in bad:
         bank.handle(m, now_s=0.0)
     assert bank.counters.rejected == 3
