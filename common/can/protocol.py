@@ -16,6 +16,7 @@ from typing import Union
 import can
 import cantools
 
+from common.can.dbc_codec import MessageLayout
 from common.errors import CanFrameError
 from common.joints import JOINTS, WHEELS, Joint
 
@@ -107,8 +108,9 @@ def database() -> cantools.database.can.Database:
 
 
 @lru_cache(maxsize=None)
-def _msg(frame_id: int):
-    return database().get_message_by_frame_id(frame_id)
+def _msg(frame_id: int) -> MessageLayout:
+    """The DBC message of this ID, laid out for shift-and-mask coding (KeyError: not in the DBC)."""
+    return MessageLayout(database().get_message_by_frame_id(frame_id))
 
 
 def _frame(frame_id: int, data: bytes) -> can.Message:
@@ -210,8 +212,8 @@ def decode(msg: can.Message) -> Frame:
     if len(data) != spec.length:
         raise CanFrameError(f"{spec.name}: {len(data)} data bytes, expected {spec.length}")
     try:
-        sig = spec.decode(data, decode_choices=False, scaling=True)
-    except Exception as err:  # cantools raises several types for bad data
+        sig = spec.decode(data)
+    except Exception as err:  # never expected of a right-length frame; kept as a clear error
         raise CanFrameError(f"{spec.name}: cannot decode {data.hex()} ({err})") from None
     if fid == ESTOP_ID:
         return EStopFrame(engage=bool(sig["Engage"]), counter=int(sig["Counter"]), session=int(sig["Session"]))

@@ -115,3 +115,27 @@ def test_thousands_of_random_frames_only_ever_raise_canframeerror():
         except CanFrameError:
             rejected += 1
     assert decoded > 100 and rejected > 100  # both paths were exercised
+
+
+@settings(max_examples=400, deadline=None)
+@given(frame_id=st.sampled_from(sorted(m.frame_id for m in proto.database().messages)), seed=st.integers(0, 2**32))
+def test_the_shift_and_mask_codec_gives_cantools_own_bytes_and_values(frame_id, seed):
+    """The layouts replay the DBC as cantools reads it: the same bytes for any in-range values, the same values back."""
+    rng = random.Random(seed)
+    reference = proto.database().get_message_by_frame_id(frame_id)
+    layout = proto._msg(frame_id)
+    values = {}
+    for s in reference.signals:
+        lo, hi = round((s.minimum - s.offset) / s.scale), round((s.maximum - s.offset) / s.scale)
+        raw = rng.choice([lo, hi, rng.randint(lo, hi)])
+        values[s.name] = raw * s.scale + s.offset
+    assert layout.encode(values) == reference.encode(values, scaling=True, strict=True)
+    data = bytes(rng.randrange(256) for _ in range(reference.length))
+    got, want = layout.decode(data), reference.decode(data, decode_choices=False, scaling=True)
+    assert got.keys() == want.keys()
+    assert all(got[k] == pytest.approx(want[k], abs=1e-9) and type(got[k]) is type(want[k]) for k in want), (got, want)
+
+
+def test_a_value_outside_the_dbc_range_is_refused_by_name():
+    with pytest.raises(CanFrameError, match=r"Heartbeat03\.State = 9"):
+        proto.encode_heartbeat(3, 9, 0)
