@@ -50,6 +50,9 @@ class JointLimiter:
         self.braked = 0
         #: Periods in which a joint stepped straight to its wanted value (a stream within the limits).
         self.passed = 0
+        #: At rest on the wanted values (zero velocity, acceleration and step): a step that keeps the same
+        #: wanted values is the same state again, so it is answered without the generator.
+        self._resting = False
         # One-joint velocity-interface generator that plans stops (for the position-limit check).
         self._brake_otg = Ruckig(1, period_s)
         self._brake_inp = InputParameter(1)
@@ -75,6 +78,7 @@ class JointLimiter:
         self._step_velocity = [0.0] * n
         # Wanted: hold here (position joints) and stand still (wheels).
         self._wanted = [0.0 if w else p for p, w in zip(pos, self._velocity_joint)]
+        self._resting = True
 
     @property
     def commanded(self) -> dict[str, float]:
@@ -121,7 +125,11 @@ class JointLimiter:
 
     def step(self, wanted: Mapping[str, float]) -> dict[str, float]:
         """Advance one period towards ``wanted``; returns :attr:`commanded`."""
+        before = list(self._wanted)
         self._target(wanted)
+        if self._resting and self._wanted == before:
+            self.passed += 1  # what the direct step would count: the joint steps to where it is
+            return self.commanded
         n = len(self.joints)
         target_pos, target_vel = [], []
         for i, (joint, is_wheel) in enumerate(zip(self.joints, self._velocity_joint)):
@@ -161,7 +169,11 @@ class JointLimiter:
                 self._inp.current_position, self._inp.current_velocity, self._inp.current_acceleration = pos, vel, acc
                 self.passed += 1
             self._keep_stoppable(previous)
-        self._step_velocity = [(p1 - p0) / self.period_s for p0, p1 in zip(previous[0], self._inp.current_position)]
+        position = self._inp.current_position
+        self._step_velocity = [(p1 - p0) / self.period_s for p0, p1 in zip(previous[0], position)]
+        self._resting = (not any(self._step_velocity) and not any(self._inp.current_velocity)
+                         and not any(self._inp.current_acceleration)
+                         and all(x == 0.0 if w else p == x for p, x, w in zip(position, self._wanted, self._velocity_joint)))
         return self.commanded
 
     def _direct_steps(self) -> dict[int, tuple[float, float, float]]:

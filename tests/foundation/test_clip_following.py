@@ -5,15 +5,18 @@ does, and the joint's commanded path is compared with the clip's own.
 """
 from __future__ import annotations
 
+import random
 import threading
 
 import can
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from common.can.io import FixedRateLoop
 from common.config import load_config
-from common.joints import ARM_JOINTS, BY_NAME
+from common.joints import ARM_JOINTS, BY_NAME, JOINTS, WHEELS
 from evaluation.fidelity import procrustes, resample_by_arc_length, view_of_robot
 from evaluation.playback import commanded
 from motion_cpu.actuation.limiter import JointLimiter
@@ -159,3 +162,23 @@ def test_a_clip_within_the_joint_limits_is_followed_exactly_every_joint_in_step(
     t, q = follow(clip)
     want = np.array([clip.at(x) for x in t])
     assert np.abs(q - want).max() < 1e-9, f"off the clip by {np.abs(q - want).max():.2e} rad"
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), index=st.integers(0, len(JOINTS) + len(WHEELS) - 1))
+def test_a_limiter_at_rest_answers_as_the_full_step_would(seed, index):
+    """The at-rest shortcut (no generator while nothing changes) gives the full path's stream exactly."""
+    rng = random.Random(seed)
+    j = (*JOINTS, *WHEELS)[index]
+    fast, full = JointLimiter([j], 0.01), JointLimiter([j], 0.01)
+    goal, rests, a, b = 0.0, 0, [], []
+    for _ in range(1500):
+        if rng.random() < 0.01:
+            goal = 0.0 if rng.random() < 0.3 else (rng.uniform(j.lower_rad, j.upper_rad) if j.group != "base"
+                                                   else rng.uniform(-4.0, 4.0))
+        rests += fast._resting
+        a.append(fast.step({j.name: goal})[j.name])
+        full._resting = False  # never the shortcut
+        b.append(full.step({j.name: goal})[j.name])
+    assert rests >= 10  # the shortcut ran
+    assert a == b
