@@ -59,6 +59,13 @@ PERSON_MARGIN = 0.05
 #: A restart is judged on the view away from the tracked person (box and margin) when that is at least
 #: this share of the view; otherwise it takes RELEARN_ALL of the whole view changed.
 RELEARN_AWAY_MIN, RELEARN_ALL = 0.2, 0.9
+#: A changed region is a ghost (the memory holds something the frame does not: a person seeded into it who
+#: has moved on) when the frame's edges along its border are weaker than GHOST_EDGE_RATIO of the memory's
+#: there (Cucchiara et al., "Detecting moving objects, ghosts and shadows", 2003). Checked every
+#: GHOST_CHECK_EVERY-th frame; a ghost is taken into the memory from the frame at once.
+GHOST_EDGE_RATIO, GHOST_CHECK_EVERY = 0.5, 5
+#: ... and only where the memory's border has edges at all (mean Sobel magnitude, grey levels).
+GHOST_MIN_EDGE = 8.0
 
 
 @dataclass
@@ -68,6 +75,13 @@ class Person:
     bbox: list[float]
     centroid: list[float]
     area_px: int
+
+
+def _edges(grey: np.ndarray) -> np.ndarray:
+    """Sobel gradient magnitude (|dx| + |dy|, saturated to 8 bits)."""
+    dx = cv2.convertScaleAbs(cv2.Sobel(grey, cv2.CV_16S, 1, 0))
+    dy = cv2.convertScaleAbs(cv2.Sobel(grey, cv2.CV_16S, 0, 1))
+    return cv2.add(dx, dy)
 
 
 def _overlap(a: list[float], b: list[float]) -> float:
@@ -98,6 +112,9 @@ class HumanSearch:
         #: Where the view looks (azimuth, elevation) rad, relative to where the memory began (+ right, + down).
         self.pose: Pose = (0.0, 0.0)
         self.relearns = 0
+        #: Changed regions found to be ghosts and taken into the memory (``_clear_ghosts``).
+        self.ghosts = 0
+        self._frames = 0
         #: Times the panorama was turned about the vertical to keep the view inside it (wide pans, base turns).
         self.recentres = 0
         #: Azimuth the panorama has been rolled by in all (rad): ``pose[0] + rolled_rad`` is the azimuth
@@ -472,10 +489,40 @@ class HumanSearch:
             self._tracked = person
             return person
         self.background = background
+        self._frames += 1
+        if self._frames % GHOST_CHECK_EVERY == 0:
+            fg = self._clear_ghosts(rgb, background, fg, frame_p)
         self._learn(frame_p, fg)
         self.foreground = fg
         self._tracked = self._largest(fg)
         return self._tracked
+
+    def _clear_ghosts(self, rgb: np.ndarray, background: np.ndarray, fg: np.ndarray,
+                      frame_p: np.ndarray) -> np.ndarray:
+        """Person-sized changed regions whose border has the memory's edges, not the frame's, are ghosts: the
+        memory takes the frame there at once, and they leave the foreground (returned)."""
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+        big = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= self.cfg.min_person_fraction * fg.size]
+        if not big:
+            return fg
+        frame_edges = _edges(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+        memory_edges = _edges(cv2.cvtColor(cv2.convertScaleAbs(background), cv2.COLOR_RGB2GRAY))
+        ghost = np.zeros_like(fg)
+        for k in big:
+            region = (labels == k).view(np.uint8)
+            band = cv2.dilate(region, self._kernel, iterations=2) - cv2.erode(region, self._kernel, iterations=2)
+            on_memory = cv2.mean(memory_edges, band)[0]
+            if on_memory >= GHOST_MIN_EDGE and cv2.mean(frame_edges, band)[0] < GHOST_EDGE_RATIO * on_memory:
+                ghost |= region
+                self.ghosts += 1
+        if not ghost.any():
+            return fg
+        mx, my, inside = self._panorama_maps()
+        ghost_p = ghost if self._flat else cv2.remap(cv2.dilate(ghost, self._kernel), mx, my, cv2.INTER_NEAREST,
+                                                     borderMode=cv2.BORDER_CONSTANT, borderValue=0) & inside
+        take = ghost_p > 0
+        self._region(self.canvas)[take] = frame_p[take]
+        return fg & (1 - ghost)
 
     @staticmethod
     def _box_mask(bbox: list[float], shape: tuple[int, int]) -> np.ndarray:

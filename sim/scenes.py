@@ -380,6 +380,9 @@ def _catalogue() -> list[Scene]:
         Scene("fixed_blue_ball", "glove-blue balls rolled and thrown: across the empty room, while the person walks "
               "in, while they draw and in the pause", 330, "fixed", dict(BALLS, clutter=False, person_distance_m=1.2),
               _balls, settled_from=BALLS_SETTLED),
+        Scene("fixed_there_at_start", "the person is already in view when the camera starts (the memory's first frame "
+              "holds them), then steps 0.6 m aside and draws: where they stood is a ghost", 300, "fixed",
+              dict(FIXED, person_enter_s=0.0, person_distance_m=1.5, person_start_side_m=0.6), settled_from=60),
         Scene("fixed_leave", "the person draws one gesture, then walks out of the view; the room is empty after",
               390, "fixed", dict(FIXED), lambda: [Leave(4.0, (1.0, 2.4))], settled_from=FIXED_SETTLED),
         # --- a camera in the hand: sensing.camera_motion = image (frames without head poses) ---

@@ -15,6 +15,7 @@ close to ``fixed``), glove found on visible frames / frames with a view turn:
     fixed_light_drop    0.00, 122 turned              0.63 (a relearn at the drop takes the person in)
     fixed_blue_ball     1.00, 27 turned (64 px)       1.00, 0
     fixed_leave         0.00, 113 turned (149 px)     1.00, 0
+    fixed_there_at_start (added with the ghost check; fixed model before it: found 0.19, person box right 0.05)
     hand_held           0.32 (view followed to 3.1 px) 0.91, person box right on 25 % of frames
 """
 from __future__ import annotations
@@ -28,7 +29,7 @@ from sim.scenes import scene
 #: Focal length of the sim's head camera (60 deg across 160 px), to give view turns in pixels.
 FOCAL_PX = 80 / np.tan(np.radians(30))
 FIXED_SCENES = ["fixed_walk_in", "fixed_walk_across", "fixed_two_people", "fixed_light_drop", "fixed_blue_ball",
-                "fixed_leave"]
+                "fixed_leave", "fixed_there_at_start"]
 
 
 def turns_px(steps) -> np.ndarray:

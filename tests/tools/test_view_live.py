@@ -59,9 +59,13 @@ def test_a_client_gets_camera_with_annotations_joints_and_a_log_line_within_2_s(
         wait_for(lambda: client.advertised(WANTED), 5, "the channels advertised")
         t0 = time.monotonic()
         client.subscribe(WANTED)
+        # The e-stop once raced the subscription on a loaded machine (its log line reached the viewer before
+        # the subscription did, and a live viewer sends nobody the past): engage once the subscription is in
+        # force, all within the same 2 s of subscribing.
+        wait_for(lambda: client.received(t.CAMERA), 2.0, "the first image (the subscription in force)")
         _estop(stack, b"engage")
         wait_for(lambda: all(client.received(x) for x in (t.CAMERA, t.ANNOTATIONS, t.JOINTS))
-                 and any(b"e-stop engaged" in m for m in client.received(t.LOG)), 2.0,
+                 and any(b"e-stop engaged" in m for m in client.received(t.LOG)), max(0.0, 2.0 - (time.monotonic() - t0)),
                  "camera, annotations, joint states and the e-stop's log line")
         elapsed = time.monotonic() - t0
 
