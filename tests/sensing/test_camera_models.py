@@ -15,7 +15,7 @@ close to ``fixed``), glove found on visible frames / frames with a view turn:
     fixed_light_drop    0.00, 122 turned              0.63 (a relearn at the drop takes the person in)
     fixed_blue_ball     1.00, 27 turned (64 px)       1.00, 0
     fixed_leave         0.00, 113 turned (149 px)     1.00, 0
-    fixed_there_at_start (added with the ghost check; fixed model before it: found 0.19, person box right 0.05)
+    fixed_there_at_start (added with the ghost check; before it: docs/benchmarks.md, "Camera motion models")
     hand_held           0.32 (view followed to 3.1 px) 0.91, person box right on 25 % of frames
 """
 from __future__ import annotations
