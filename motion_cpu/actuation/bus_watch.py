@@ -167,15 +167,18 @@ class EventLimiter:
         self._count: dict[str, int] = {}
         self.totals: dict[str, int] = {}
 
-    def __call__(self, kind: str, **detail: object) -> None:
+    def __call__(self, kind: str, *, key: object = None, **detail: object) -> None:
+        """One occurrence; ``key`` limits it apart from the kind's others (an EMCY code: a fault's code is
+        never merged into a burst of heartbeat-lost EMCYs)."""
         now = self._clock()
+        slot = kind if key is None else f"{kind}\x00{key}"
         with self._lock:
             self.totals[kind] = self.totals.get(kind, 0) + 1
-            self._count[kind] = self._count.get(kind, 0) + 1
-            merged = self._pending.get(kind, {})
+            self._count[slot] = self._count.get(slot, 0) + 1
+            merged = self._pending.get(slot, {})
             joints = sorted(set(merged.get("joints", [])) | set(detail.get("joints", [])))  # type: ignore[arg-type]
-            self._pending[kind] = dict(detail, **({"joints": joints} if joints else {}))
-            out = self._take(kind, now)
+            self._pending[slot] = dict(detail, **({"joints": joints} if joints else {}))
+            out = self._take(slot, now)
         if out:
             self._send(kind, out)
 
@@ -184,17 +187,17 @@ class EventLimiter:
         now = self._clock()
         with self._lock:
             ready = [(k, self._take(k, now)) for k in list(self._pending)]
-        for kind, out in ready:
+        for slot, out in ready:
             if out:
-                self._send(kind, out)
+                self._send(slot.split("\x00", 1)[0], out)
 
-    def _take(self, kind: str, now: float) -> dict | None:
-        last = self._last.get(kind)
-        if kind not in self._pending or (last is not None and now - last < self.period_s):
+    def _take(self, slot: str, now: float) -> dict | None:
+        last = self._last.get(slot)
+        if slot not in self._pending or (last is not None and now - last < self.period_s):
             return None
-        self._last[kind] = now
-        detail = self._pending.pop(kind)
-        detail.update(count=self._count.pop(kind, 0), total=self.totals[kind])
+        self._last[slot] = now
+        detail = self._pending.pop(slot)
+        detail.update(count=self._count.pop(slot, 0), total=self.totals[slot.split("\x00", 1)[0]])
         return detail
 
     def _send(self, kind: str, detail: dict) -> None:

@@ -93,8 +93,8 @@ class Cia402Joints:
     # -- evidence ---------------------------------------------------------------------------------
     def _emcy(self, e: EmcyEvent) -> None:
         self.emcy_frames += 1
-        self.events("emcy", joints=[e.joint], node=e.node_id, code=f"0x{e.code:04X}", register=f"0x{e.register:02X}",
-                    description=e.description)
+        self.events("emcy", key=e.code, joints=[e.joint], node=e.node_id, code=f"0x{e.code:04X}",
+                    register=f"0x{e.register:02X}", description=e.description)
         # 0x0000 is the drive's "error reset"; 0x8130, our own heartbeat late, and the drive has quick-stopped
         # by itself (it is re-enabled at rest, the limiter restarts there). Any other code is a drive fault.
         if e.code not in (0, ob.EMCY_HEARTBEAT_LOST):

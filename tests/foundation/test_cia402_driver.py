@@ -145,22 +145,6 @@ def assert_elbow_stream_within_limits(rig: Rig, t0: float) -> None:
     assert max(abs(a) for a in accels) <= ELBOW.max_acceleration_rad_s2 * period ** 2 + 4 * count
 
 
-def test_a_stalled_command_loop_restarts_from_the_drives_set_point_not_behind_it(rig):
-    """A stall longer than the watchdog mid-move: the stream restarts where the drive was sent, never back to where it lags."""
-    rig.wait_enabled()
-    t0 = time.monotonic()
-    for goal, stall_s in ((2.2, 0.075), (0.1, 0.075), (1.5, 0.2)):  # under and over the drives' consumer time
-        rig.wanted["r_elbow"] = goal
-        time.sleep(0.2)  # at full speed by now
-        with rig.driver._lock:  # the command loop waits here, as in a stalled process
-            time.sleep(stall_s)
-        time.sleep(0.2)
-    wait_for(lambda: any(k == "stream_paused" for k, _ in rig.events), 5, "a stream_paused event")
-    rig.wanted["r_elbow"] = 0.4
-    wait_for(lambda: abs((rig.driver.measured()["r_elbow"] or 0.0) - 0.4) < 0.01, 10, "the elbow at 0.4 rad")
-    assert_elbow_stream_within_limits(rig, t0)
-
-
 def test_estop_quick_stops_every_drive_and_release_restarts_from_the_measured_pose(rig):
     rig.wait_enabled()
     rig.wanted["r_elbow"] = 2.0

@@ -324,3 +324,17 @@ def test_after_a_bus_outage_the_stream_restarts_from_the_measured_pose(rig, monk
     monkeypatch.setattr(rig.tx_bus, "send", real_send)
     first = commands(rig.cycle(1), ELBOW.node_id)[0]
     assert first.position_rad == pytest.approx(held_at, abs=ELBOW.max_velocity_rad_s * DT + 1e-3)
+
+
+def test_an_event_burst_keeps_each_keyed_occurrence_apart():
+    """A drive fault's EMCY inside a burst of heartbeat-lost EMCYs keeps its own code (key), not the last one's."""
+    from motion_cpu.actuation.bus_watch import EventLimiter
+    clock, out = Clock(), []
+    events = EventLimiter(lambda kind, **d: out.append((kind, d)), clock=clock)
+    for joint, code in (("head_pan", 0x8130), ("r_elbow", 0x8130), ("r_elbow", 0x5000), ("l_gripper", 0x8130)):
+        events("emcy", key=code, joints=[joint], code=f"0x{code:04X}")
+    clock.t += 1.5
+    events.flush()
+    codes = sorted((d["code"], tuple(d["joints"])) for kind, d in out if kind == "emcy")
+    assert ("0x5000", ("r_elbow",)) in codes, codes
+    assert [d["total"] for _, d in out][-1] == 4
