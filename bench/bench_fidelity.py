@@ -39,7 +39,7 @@ from evaluation.playback import commanded  # noqa: E402
 from evaluation.synthetic_gestures import plane_to_image  # noqa: E402
 from motion_cpu.planning.clip import Clip  # noqa: E402
 from motion_cpu.planning import kinematics, ssga2  # noqa: E402
-from motion_cpu.planning.fit import plan_within_limits  # noqa: E402
+from motion_cpu.learning.learner import plan_trial  # noqa: E402
 from motion_cpu.planning.timing import time_clip  # noqa: E402
 from motion_cpu.planning.targets import gesture_targets, image_path_to_targets  # noqa: E402
 from sim.gesture_library import GESTURE_NAMES, generate, load_csv  # noqa: E402
@@ -49,6 +49,8 @@ RESULTS = ROOT / "bench" / "results" / "fidelity.json"
 RATE_HZ = 30.0
 PLAYBACK_HZ = 100.0
 DURATION_S = 2.5
+#: The camera image the glove paths are drawn in (``plane_to_image``'s default).
+IMAGE_SIZE = (160, 120)
 
 
 def demonstration(path_xy: np.ndarray, warp: float, duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -76,8 +78,10 @@ def extent_cm(xyz: np.ndarray) -> float:
     return float(np.max(np.ptp(np.asarray(xyz)[:, 1:], axis=0))) * 100.0
 
 
-def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) -> tuple[np.ndarray, np.ndarray, int, float]:
-    """The robot hand path (k, 3) and its times (k,) as the player would play the plan; m; the planned size."""
+def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int
+              ) -> tuple[np.ndarray, np.ndarray, int, float, float]:
+    """The robot hand path (k, 3) and its times (k,) as the player would play the plan; m; the planned size;
+    how far (cm) the plan was moved within reach to keep the tempo."""
     cfg = Ssga2Config()
     duration = float(t[-1] - t[0])
     scale = 1.0
@@ -94,16 +98,16 @@ def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int) ->
         if stage == "after":  # as planned: the timed configurations, linear between them
             res = plan_for(targets, None)
             clip = Clip(arm, res.trajectory_rad, res.times_s, smoothing_s=0.0)
-        else:  # as played: fitted to the joint limits, timed against them as the player does, through the limiter
-            res, scale = plan_within_limits(targets, arm, plan_for, cfg.min_scale, tolerance=cfg.timing_tolerance,
-                                            keep_size=cfg.fit_to_limits == "slow")
+        else:  # as played: planned as a trial plans (fitted to the joint limits), timed as the player does, limited
+            res, scale, _ = plan_trial(cfg, IMAGE_SIZE, uv, t, arm, None, None, None, seed)
             clip = time_clip(Clip(arm, res.trajectory_rad, res.times_s)).clip
             clip = clip.slowed(clip.slowdown_for_limits())
     ts = np.arange(0.0, clip.duration_s + 1e-9, 1.0 / PLAYBACK_HZ)
     q = np.array([clip.at(x) for x in ts])
     if stage == "limited":
         q = commanded(arm, q, 1.0 / PLAYBACK_HZ)
-    return kinematics.forward(arm, q), ts, len(res.trajectory_rad), scale
+    moved_cm = 100.0 * getattr(res.fit, "moved_m", 0.0) if stage == "limited" else 0.0
+    return kinematics.forward(arm, q), ts, len(res.trajectory_rad), scale, moved_cm
 
 
 def gestures(csv_paths: list[str], quick: bool) -> list[tuple[str, np.ndarray]]:
@@ -215,19 +219,20 @@ def main(argv: list[str] | None = None) -> dict:
                 row = {"gesture": name, "speed": speed, "arm": arm}
                 for stage in ("before", "after", "limited"):
                     t0 = time.process_time()
-                    xyz, ts, m, scale = reproduce(uv, t, arm, stage, seed=g)
+                    xyz, ts, m, scale, moved_cm = reproduce(uv, t, arm, stage, seed=g)
                     plan_s = time.process_time() - t0
                     fid = compare_paths(uv, t, xyz, ts, arm)
                     row[stage] = {"m": m, "extent_cm": extent_cm(xyz), "disparity": fid.disparity,
                                   "timing_error": fid.timing_error,
                                   "timing_error_mean": fid.timing_error_mean, "direction_kept": fid.direction_kept,
-                                  "rotation_deg": fid.rotation_deg, "time_ms": plan_s * 1000.0, "scale": scale}
+                                  "rotation_deg": fid.rotation_deg, "time_ms": plan_s * 1000.0, "scale": scale,
+                                  "moved_cm": moved_cm}
                 rows.append(row)
         print(f"  done {name}", file=sys.stderr, flush=True)
     print("Fidelity: glove path -> targets -> SSGA-2 -> played clip -> FK hand path, against the glove path")
     print(f"{'gesture':<13} {'speed':<11} {'arm':<5} | {'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} | "
           f"{'m':>2} {'disp':>6} {'timing':>6} {'dir':>3} {'ms':>5} | {'disp':>6} {'timing':>6} {'dir':>3} {'size':>5} "
-          f"{'cm':>5}")
+          f"{'cm':>5} {'moved':>5}")
     print(f"{'':<31} | {'before (m=10, untimed)':<22} | {'after (follows the gesture)':<28} | as played")
     for r in rows:
         b, a, lim = r["before"], r["after"], r["limited"]
@@ -235,7 +240,7 @@ def main(argv: list[str] | None = None) -> dict:
               f"{b['timing_error']:>6.1%} {'yes' if b['direction_kept'] else 'NO':>3} | {a['m']:>2} "
               f"{a['disparity']:>6.3f} {a['timing_error']:>6.1%} {'yes' if a['direction_kept'] else 'NO':>3} "
               f"{a['time_ms']:>5.0f} | {lim['disparity']:>6.3f} {lim['timing_error']:>6.1%} "
-              f"{'yes' if lim['direction_kept'] else 'NO':>3} {lim['scale']:>5.2f} {lim['extent_cm']:>5.1f}")
+              f"{'yes' if lim['direction_kept'] else 'NO':>3} {lim['scale']:>5.2f} {lim['extent_cm']:>5.1f} {lim['moved_cm']:>5.1f}")
     summary = {}
     for stage in ("before", "after", "limited"):
         got = [r[stage] for r in rows]

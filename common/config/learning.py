@@ -228,6 +228,12 @@ class Ssga2Config:
     #: Either way the player keeps every joint within its limits (docs/learning.md).
     fit_to_limits: str = "shrink"
     min_scale: float = 0.3
+    #: "shrink" never draws a gesture smaller than this across (cm; the larger side of its box in the
+    #: plane) unless it was mapped smaller: below it a person hardly sees the shape, so time gives way.
+    min_size_cm: float = 21.0
+    #: A gesture too fast for the arm where it was mapped is moved within reach to where the joints'
+    #: levers keep the person's tempo best, if that is closer to it (``motion_cpu/planning/placement.py``).
+    place_for_tempo: bool = True
     #: The player times each motion against the joints' speed and acceleration limits, tracking the
     #: person's clock (``motion_cpu/planning/timing.py``, TOPP-RA). "shrink" plans smaller while the
     #: arm would fall behind the person by more than this share of the gesture's duration.
@@ -237,6 +243,8 @@ class Ssga2Config:
         s = "ssga2"
         f.choice(s, "fit_to_limits", self.fit_to_limits, FIT_TO_LIMITS)
         f.number(s, "min_scale", self.min_scale, lo=0.05, hi=1.0)
+        f.number(s, "min_size_cm", self.min_size_cm, lo=0.0, hi=100.0)
+        f.bool_(s, "place_for_tempo", self.place_for_tempo)
         f.number(s, "timing_tolerance", self.timing_tolerance, lo=0.0, hi=1.0)
         f.number(s, "population", self.population, lo=4, hi=100000, integer=True)
         f.number(s, "evaluations", self.evaluations, lo=1, hi=10_000_000, integer=True)

@@ -85,9 +85,10 @@ def _trial_rows(s: Session) -> list[dict[str, Any]]:
                      ("known" if e.result == "recognised" else None),
                      "fitness": d.get("fitness"), "mean_error_mm": d.get("mean_error_mm"),
                      "evaluations": d.get("evaluations"), "plan_ms": d.get("plan_ms"), "scale": d.get("scale"),
+                     "ssga2_ms": d.get("ssga2_ms"),
                      # What the trial gave up to fit the arm at the person's tempo (docs/learning.md).
                      "size_cm": d.get("size_cm"), "lateness": d.get("lateness"), "gave_up": d.get("gave_up"),
-                     "answer": d.get("answer"),
+                     "moved_cm": d.get("moved_cm"), "answer": d.get("answer"),
                      "duration_s": e.duration_s,
                      "to_result_s": end_s(e.result_t_ns), "to_played_s": end_s(e.played_t_ns)})
     return rows
@@ -202,6 +203,8 @@ def build_report(mcap_path: str | Path, out_dir: str | Path, cfg: Config, *, kno
                "answers": sum(1 for e in s.episodes if e.result == "recognised" and e.played_t_ns is not None),
                "plan_ms_median": _median([r["plan_ms"] for r in rows]),
                "plan_ms_max": max([r["plan_ms"] for r in rows if r["plan_ms"] is not None], default=None),
+               # Each SSGA-2 run of the trials (plan_ms is a whole trial: several runs, the timing, the commit).
+               "ssga2_ms_median": _median([x for r in rows for x in (r["ssga2_ms"] or [])]),
                "gesture_end_to_result_s_median": _median([r["to_result_s"] for r in rows]),
                "gesture_end_to_played_s_median": _median([r["to_played_s"] for r in rows]),
                "sensing_fps_median": _median(s.sensing_fps), "sim_real_time_factor_median": _median(s.sim_rtf)}

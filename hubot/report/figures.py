@@ -179,6 +179,8 @@ def fig9_10(s: Session, ep: Episode, out: Path, fidelity: dict[str, Any] | None,
             f"direction kept: {fidelity['direction_kept']}" if fidelity else note)
     if ep.detail.get("gave_up"):  # what the trial gave up to fit the arm at the person's tempo
         text += f"; gave up: {ep.detail['gave_up']} (size {ep.detail.get('scale')}, lateness {ep.detail.get('lateness')})"
+        if ep.detail.get("moved_cm"):  # drawn elsewhere in reach, where the arm keeps the tempo better
+            text += f"; moved {ep.detail['moved_cm']} cm"
     fig.suptitle(f"Figs. 9-10: {ep.name} (node {ep.node}) - {text}", fontsize=9)
     return _save(fig, out)
 

@@ -50,9 +50,11 @@ def page(summary: dict[str, Any]) -> str:
     parts.append("<h2>Trials and timings</h2>")
     parts.append(_table(s["trials"], [("episode", "#"), ("gesture", "gesture"), ("result", "result"), ("node", "node"),
                                       ("status", "new/known"), ("fitness", "fitness"), ("mean_error_mm", "mean error mm"),
-                                      ("evaluations", "evaluations"), ("plan_ms", "plan ms"), ("scale", "planned size"),
+                                      ("evaluations", "evaluations"), ("plan_ms", "trial ms"),
+                                      ("ssga2_ms", "SSGA-2 runs ms"), ("scale", "planned size"),
                                       ("size_cm", "hand cm"), ("lateness", "behind the person"),
-                                      ("gave_up", "gave up"), ("answer", "answer"),
+                                      ("gave_up", "gave up"), ("moved_cm", "moved within reach cm"),
+                                      ("answer", "answer"),
                                       ("duration_s", "gesture s"), ("to_result_s", "gesture end -> result s"),
                                       ("to_played_s", "gesture end -> played s")]))
     parts.append(_table([{"k": k, "v": v} for k, v in s["timings"].items()], [("k", "timing"), ("v", "value")]))

@@ -36,6 +36,8 @@ def trial_fields(result: TrialResult, plan_ms: float, source: str) -> dict[str, 
               "quantisation_error": round(result.quantisation_error, 4),
               "fitness": round(plan.fitness, 5), "mean_error_mm": round(plan.mean_error_m * 1000, 2),
               "evaluations": plan.evaluations, "plan_ms": round(plan_ms, 1),
+              # plan_ms is the whole trial (its SSGA-2 runs, the fit's timing, the commit); each run's own:
+              "ssga2_ms": [round(x * 1000.0, 1) for x in plan.ssga2_s],
               "configurations": int(len(plan.trajectory_rad)), "scale": round(result.scale, 3),
               # eq. 6: started from the node's best so far; this trial's score and the node's after the commit.
               "warm_start": result.warm_start,

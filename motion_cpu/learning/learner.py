@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import logging
 import threading
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -21,7 +22,8 @@ import numpy as np
 from common.config import Config
 from common.config.learning import Ssga2Config
 from motion_cpu.planning import ssga2
-from motion_cpu.planning.fit import plan_within_limits
+from motion_cpu.planning import placement
+from motion_cpu.planning.fit import plan_within_limits, size_floor
 from motion_cpu.learning.encoding import encode_gesture, encoding_length
 from motion_cpu.learning.fsnn import Fsnn
 from common.errors import KnowledgeBaseError
@@ -71,16 +73,27 @@ def plan_trial(s2: Ssga2Config, image_size: tuple[int, int], path_uv: np.ndarray
     if best_rad is not None:
         initial = ssga2.resample_trajectory(best_rad, best_times_s,
                                             times_s if times_s is not None else np.linspace(0, 1, len(targets)))
+        if s2.place_for_tempo:  # drawn where the node's best was drawn (it may have been moved for the tempo)
+            targets = placement.where_drawn(arm, initial, targets, s2.target_plane_x_m, s2.reach_margin_m)
+
+    ssga2_s: list[float] = []  # each SSGA-2 run's wall time: the trial event's ssga2_ms and plans
 
     def plan_for(goal: np.ndarray, warm: np.ndarray | None) -> ssga2.PlanResult:
-        return ssga2.plan(goal, arm, initial=initial if warm is None else warm, seed=seed,
-                          evaluations=s2.evaluations, population=s2.population,
-                          start=start_rad, config=s2, times_s=times_s)
-    if s2.fit_to_limits == "shrink" and times_s is not None:
-        plan, scale = plan_within_limits(targets, arm, plan_for, s2.min_scale, tolerance=s2.timing_tolerance)
+        t0 = time.perf_counter()
+        try:
+            return ssga2.plan(goal, arm, initial=initial if warm is None else warm, seed=seed,
+                              evaluations=s2.evaluations, population=s2.population,
+                              start=start_rad, config=s2, times_s=times_s)
+        finally:
+            ssga2_s.append(time.perf_counter() - t0)
+    if times_s is not None:
+        place = placement.placer(arm, s2.target_plane_x_m, s2.reach_margin_m) if s2.place_for_tempo else None
+        plan, scale = plan_within_limits(targets, arm, plan_for, size_floor(targets, s2.min_scale, s2.min_size_cm / 100.0),
+                                         tolerance=s2.timing_tolerance, keep_size=s2.fit_to_limits == "slow",
+                                         place=place)
     else:
         plan, scale = plan_for(targets, None), 1.0
-    return plan, scale, targets
+    return replace(plan, ssga2_s=tuple(ssga2_s)), scale, targets
 
 
 class ImitationLearner:

@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from motion_cpu.planning import kinematics, placement
 from motion_cpu.planning.clip import Clip
 from motion_cpu.planning.ssga2 import PlanResult
 from motion_cpu.planning.timing import time_motion
@@ -29,6 +30,9 @@ FIT_MARGIN = 0.8
 TIMING_TOLERANCE = 0.07
 
 Planner = Callable[[np.ndarray, np.ndarray | None], PlanResult]
+#: Places within reach where the arm may keep the tempo better, given targets (m, 3) and a plan of them:
+#: [(moved targets, a start for the plan there), ...], best first (``placement.candidates``).
+Placer = Callable[[np.ndarray, PlanResult], "list[tuple[np.ndarray, np.ndarray]]"]
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,8 @@ class Fit:
     lateness: float         # as played: the largest gap between the arm's and the person's clock / duration
     duration_ratio: float   # as played: the motion's span / the demonstrated one
     tolerance: float
+    #: How far (m) the gesture was moved within reach from where it was mapped, to keep the tempo.
+    moved_m: float = 0.0
 
     @property
     def gave_up(self) -> str:
@@ -50,7 +56,8 @@ class Fit:
     def as_event(self) -> dict[str, Any]:
         """The fields a trial's event carries."""
         return {"scale": round(self.scale, 3), "too_fast": round(self.too_fast, 3), "lateness": round(self.lateness, 3),
-                "duration_ratio": round(self.duration_ratio, 3), "gave_up": self.gave_up}
+                "duration_ratio": round(self.duration_ratio, 3), "gave_up": self.gave_up,
+                "moved_cm": round(self.moved_m * 100.0, 1)}
 
 
 def limit_ratio(plan: PlanResult, arm: str) -> float:
@@ -96,18 +103,27 @@ def _size_for(plan: PlanResult, arm: str, goal: float, smallest: float) -> float
     return low
 
 
+def size_floor(targets: np.ndarray, min_scale: float, min_size_m: float) -> float:
+    """The smallest scale shrinking may take ``targets`` (m, 3) to: ``min_scale``, and never below
+    ``min_size_m`` across (the larger side of its box in the plane) unless it was mapped smaller."""
+    extent = float(np.max(np.ptp(np.asarray(targets)[:, 1:], axis=0)))
+    return float(min(1.0, max(min_scale, min_size_m / max(extent, 1e-9))))
+
+
 def plan_within_limits(targets: np.ndarray, arm: str, plan: Planner, min_scale: float, *,
-                       tolerance: float = TIMING_TOLERANCE, keep_size: bool = False) -> tuple[PlanResult, float]:
-    """``plan(targets, initial)`` at full size, then smaller until the arm keeps the person's tempo: (plan, scale).
+                       tolerance: float = TIMING_TOLERANCE, keep_size: bool = False,
+                       place: Placer | None = None) -> tuple[PlanResult, float]:
+    """``plan(targets, initial)`` at full size (moved by ``place`` where the arm keeps the tempo better),
+    then smaller until the arm keeps the person's tempo, down to ``min_scale``: (plan, scale).
 
     The returned plan carries its :class:`Fit` (``PlanResult.fit``).
     """
     result = plan(targets, None)
     if result.times_s is None:
         return result, 1.0
-    centre = targets.mean(axis=0)
     scale = 1.0
     fit = report(result, arm, scale, tolerance)
+    centre = targets.mean(axis=0)
     too_fast = fit.too_fast
     for _ in range(0 if keep_size else FIT_ROUNDS):
         if fit.lateness <= tolerance or scale <= min_scale + 1e-9:
@@ -118,4 +134,16 @@ def plan_within_limits(targets: np.ndarray, arm: str, plan: Planner, min_scale: 
         scale = max(min_scale, scale * share)
         result = plan(centre + scale * (targets - centre), warm)
         fit = report(result, arm, scale, tolerance, too_fast)
-    return replace(result, fit=fit), scale
+    # Still too fast at the size it got (its smallest, or kept): where in reach is it least late at that size?
+    moved_m = 0.0
+    if place is not None and fit.lateness > tolerance:
+        here = centre + scale * (targets - centre)
+        tried = [plan(goal, warm) for goal, warm in place(here, result)]
+        if tried:  # the plan the estimate likes best, if the player's timing agrees
+            there = min(tried, key=lambda p: placement.time_lost(arm, p.trajectory_rad[None], p.times_s)[0])
+            there_fit = report(there, arm, scale, tolerance, too_fast)
+            if there_fit.lateness < fit.lateness:
+                moved_m = float(np.linalg.norm(kinematics.forward(arm, there.trajectory_rad).mean(axis=0)
+                                               - kinematics.forward(arm, result.trajectory_rad).mean(axis=0)))
+                result, fit = there, there_fit
+    return replace(result, fit=replace(fit, moved_m=moved_m)), scale

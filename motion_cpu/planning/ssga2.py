@@ -46,6 +46,9 @@ class PlanResult:
     times_s: np.ndarray | None = None
     #: What the plan gave up to fit the arm's limits (``motion_cpu.planning.fit.Fit``), when it was fitted.
     fit: object | None = None
+    #: Wall time (s) of each SSGA-2 run a trial made to reach this plan (``learner.plan_trial``: fitting
+    #: to the limits and moving within reach plan again); empty for a single plan.
+    ssga2_s: tuple[float, ...] = ()
 
     @property
     def mean_error_m(self) -> float:

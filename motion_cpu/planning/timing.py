@@ -51,9 +51,10 @@ MAX_GRID = 800
 SMOOTHING_S = 0.1
 #: Step of the dense clip handed to the player (s).
 SAMPLE_S = 0.02
-#: The parametrisation keeps to this share of the limits the clip is checked against: sampling and
-#: smoothing the timed path move its peaks by a few per cent.
-PARAMETRISE_SHARE = 0.92
+#: The parametrisation keeps to these shares of the limits the clip is checked against, the next
+#: one when the clip fails the check: sampling and smoothing the timed path move its peaks by a few
+#: per cent (more where the arm sets off from rest).
+PARAMETRISE_SHARES = (0.92, 0.84, 0.72)
 #: Timings kept, by motion: a learned motion is timed once (at its trial, or when it is first
 #: recognised) and every answer with it reuses that (the parametrisation takes 10-30 ms).
 CACHED_TIMINGS = 64
@@ -183,22 +184,26 @@ def _time_motion(arm: str, traj: np.ndarray, times: np.ndarray, share: float) ->
     spline = _spline(traj, times)
     n = int(min(MAX_GRID, max(20, np.ceil(duration / GRID_S))))
     grid = np.linspace(0.0, duration, n + 1)
-    sd = None
-    try:
-        sd = _parametrise(arm, spline, grid, PARAMETRISE_SHARE * share)
-    except (ValueError, ArithmeticError, RuntimeError) as err:  # a path TOPP-RA cannot handle: slow it as a whole
-        log.warning("time-optimal parametrisation failed (%s); the motion is slowed as a whole", err)
-    if sd is not None:
+    for margin in PARAMETRISE_SHARES:
+        try:
+            sd = _parametrise(arm, spline, grid, margin * share)
+        except (ValueError, ArithmeticError, RuntimeError) as err:  # a path TOPP-RA cannot handle: slow it as a whole
+            log.warning("time-optimal parametrisation failed (%s); the motion is slowed as a whole", err)
+            break
+        if sd is None:
+            break
         # Time at each grid point: ds / mean s' over each interval (s' = 0 only at the ends).
         dt = 2.0 * np.diff(grid) / np.maximum(sd[1:] + sd[:-1], 1e-9)
         t = np.concatenate([[0.0], np.cumsum(dt)])
-        if np.all(np.isfinite(t)) and np.all(dt > 0):
-            samples = np.unique(np.concatenate([np.arange(0.0, t[-1], SAMPLE_S), [t[-1]]]))
-            s = np.interp(samples, t, grid)
-            clip = Clip(arm, spline(s), samples, smoothing_s=SMOOTHING_S, timed=True)
-            if max(clip.limit_ratios(share)) <= 1.0:
-                lateness = float(np.max(np.abs(t - grid)) / max(duration, 1e-9))
-                return Timing(clip, lateness, float(t[-1] / max(duration, 1e-9)), fast)
+        if not (np.all(np.isfinite(t)) and np.all(dt > 0)):
+            break
+        samples = np.unique(np.concatenate([np.arange(0.0, t[-1], SAMPLE_S), [t[-1]]]))
+        s = np.interp(samples, t, grid)
+        clip = Clip(arm, spline(s), samples, smoothing_s=SMOOTHING_S, timed=True)
+        if max(clip.limit_ratios(share)) <= 1.0:
+            lateness = float(np.max(np.abs(t - grid)) / max(duration, 1e-9))
+            return Timing(clip, lateness, float(t[-1] / max(duration, 1e-9)), fast)
+        # Sampling and smoothing moved a peak past the check: parametrise again further inside the limits.
     # The check failed (or TOPP-RA did): the demonstrated timing, slowed as a whole until it fits.
     clip = Clip(arm, traj, times, timed=True)
     factor = clip.slowdown_for_limits(share)

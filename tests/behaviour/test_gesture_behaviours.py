@@ -141,6 +141,9 @@ def test_an_answer_is_played_at_the_tempo_of_the_gesture_it_answers(rig):
     # Learned from a square drawn in 2.4 s, answered to one drawn in 3.2 s: the answer takes 0.8 s
     # longer than the trial did (the trial's size fitted to its tempo, the answer slower still).
     ctx, interaction, imitation, events, wait_event, arbiter = rig
+    # The trial's size fitted to its tempo alone: no size floor (by default a square is drawn 21 cm
+    # across and gives way in time at 2.4 s: tests/learning/test_placement.py).
+    imitation.worker.learner.cfg.ssga2.min_size_cm = 0.0
     trial = _learn_square(imitation, wait_event, duration_s=2.4)
     interaction.enter(time.monotonic())
     interaction.worker.submit(gesture("square", 2, duration_s=3.2), "answer", interaction._answer)

@@ -202,8 +202,9 @@ def test_a_trial_on_a_known_node_starts_from_its_stored_trajectory(tmp_path):
     from motion_cpu.planning.fitness import TrajectoryFitness
     from motion_cpu.planning.targets import gesture_targets
 
-    # Planned at the demonstrated size (a wave is fitted smaller by default, and the fit re-plans).
-    cfg = replace(Config(), ssga2=Ssga2Config(fit_to_limits="slow"))
+    # Planned at the demonstrated size and place (a wave is fitted smaller and moved within reach by
+    # default, and the fit re-plans: tests/learning/test_placement.py).
+    cfg = replace(Config(), ssga2=Ssga2Config(fit_to_limits="slow", place_for_tempo=False))
     gesture = _wave_gesture()
     with KnowledgeBase(tmp_path) as kb:
         learner = ImitationLearner(cfg, kb, (160, 120))
@@ -211,7 +212,8 @@ def test_a_trial_on_a_known_node_starts_from_its_stored_trajectory(tmp_path):
         assert first.is_new and np.array_equal(kb.node(first.node).times_s, first.plan.times_s)
         stored = kb.node(first.node)
         # A tiny budget for the repeat: from the neutral pose it could not start anywhere near.
-        learner.cfg = replace(cfg, ssga2=Ssga2Config(evaluations=200, population=100, fit_to_limits="slow"))
+        learner.cfg = replace(cfg, ssga2=Ssga2Config(evaluations=200, population=100, fit_to_limits="slow",
+                                                     place_for_tempo=False))
         second = learner.trial(gesture, "right")
         assert not second.is_new and second.node == first.node
         targets, times = gesture_targets(gesture.path_uv, gesture.timestamps_s, "right")
