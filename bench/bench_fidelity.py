@@ -126,6 +126,10 @@ def gestures(csv_paths: list[str], quick: bool) -> list[tuple[str, np.ndarray]]:
 #: The stack runs: (demo mode, whose knowledge base: the arm that learned it, extra settings). Imitation
 #: on each arm reproduces the very gesture it was shown; the answers replay the right arm's learned
 #: motions mirrored onto the left arm, against a later repetition of the gesture.
+#: The sim person's pause between gestures in the stack runs (s): as a person waits for the robot to finish
+#: (the sim's default 1.0 s paces gestures faster than the arm plays a late one, and the next gesture replaces
+#: a waiting one: it is skipped, and its row missing).
+PERSON_WAITS_S = 2.5
 STACK_RUNS = (
     ("imitation", "right", ["--set", "motion.imitation_arm=right"]),
     ("imitation", "left", ["--set", "motion.imitation_arm=left"]),
@@ -150,7 +154,7 @@ def stack(gesture_names: list[str], duration_s: float, seed: int, keep: Path | N
             cmd = [sys.executable, "-m", "hubot.cli", "demo", "--plain", *([] if keep else ["--no-record"]),
                    "--mode", mode, "--gestures", ",".join(gesture_names), "--seed", str(seed),
                    "--duration-s", str(duration_s), "--set", f"motion.data_dir={tmp / ('data-' + kb_arm)}",
-                   "--out", str(out), *extra]
+                   "--set", f"sim.pause_s={PERSON_WAITS_S}", "--out", str(out), *extra]
             print(f"  {' '.join(cmd[2:])}", file=sys.stderr, flush=True)
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s + 180)
             if proc.returncode != 0:
@@ -158,20 +162,22 @@ def stack(gesture_names: list[str], duration_s: float, seed: int, keep: Path | N
             summary = json.loads((out / "summary.json").read_text())
             rows += [dict(r, mode=mode) for r in summary.get("fidelity", [])]
     print("Fidelity through the stack (sim truth: the robot's hand against the person's glove, Figs. 9-10)")
-    print(f"{'mode':<12} {'gesture':<13} {'hand':<32} {'disp':>6} {'timing':>6} {'dir':>3}")
+    print(f"{'mode':<12} {'gesture':<13} {'hand':<32} {'disp':>6} {'timing':>6} {'dir':>3} {'cm':>5}")
     for r in rows:
         print(f"{r['mode']:<12} {r['gesture'] or '?':<13} {r.get('hand', '?'):<32} {r['disparity']:>6.3f} "
-              f"{r['timing_error']:>6.1%} {'yes' if r['direction_kept'] else 'NO':>3}")
+              f"{r['timing_error']:>6.1%} {'yes' if r['direction_kept'] else 'NO':>3} {r.get('extent_cm') or 0:>5.1f}")
     summary = {}
     for label in dict.fromkeys(mode for mode, _, _ in STACK_RUNS):
         mine = [r for r in rows if r["mode"] == label]
         summary[label] = {"rows": len(mine),
                           "disparity_max": max((r["disparity"] for r in mine), default=None),
                           "timing_error_max": max((r["timing_error"] for r in mine), default=None),
+                          "extent_cm_min": min((r["extent_cm"] for r in mine if r.get("extent_cm") is not None), default=None),
                           "direction_kept_all": all(r["direction_kept"] for r in mine),
                           "gestures_measured": sorted({(r["gesture"], r.get("hand", "?")) for r in mine if r["gesture"]})}
         print(f"{label}: worst disparity {summary[label]['disparity_max']}, worst timing error "
-              f"{summary[label]['timing_error_max']}, direction kept everywhere: {summary[label]['direction_kept_all']}, "
+              f"{summary[label]['timing_error_max']}, smallest robot hand {summary[label]['extent_cm_min']} cm, "
+              f"direction kept everywhere: {summary[label]['direction_kept_all']}, "
               f"{len(mine)} reproductions")
     return {"python": platform.python_version(), "rows": rows, "summary": summary}
 
@@ -204,7 +210,7 @@ def main(argv: list[str] | None = None) -> dict:
             args.keep.mkdir(parents=True, exist_ok=True)
             if any(args.keep.iterdir()):  # an old knowledge base there would make every gesture known already
                 ap.error(f"--keep: {args.keep} is not empty; give a new or empty folder")
-        out = stack(names, 40.0 + 9.0 * len(names), args.seed, args.keep)
+        out = stack(names, 40.0 + (8.0 + PERSON_WAITS_S) * len(names), args.seed, args.keep)
         write_json(args.out.with_name("fidelity_stack.json") if args.out == RESULTS else args.out, out)
         return out
     rows = []

@@ -163,6 +163,10 @@ class Ssga2Config:
     follow_gesture: bool = True
     #: The most configurations a gesture may get.
     max_points: int = 40
+    #: The hand path is smoothed by a centred moving average over this many frames before its points are
+    #: chosen (1 = not smoothed): the tracker's jitter, enlarged into the reach, would ask the joints for
+    #: accelerations the person's hand never made.
+    smooth_frames: int = 3
     #: Turning points are kept where the path leaves a straight chord by more than this
     #: fraction of its extent (Douglas-Peucker).
     shape_tolerance: float = 0.03
@@ -228,8 +232,8 @@ class Ssga2Config:
     #: Either way the player keeps every joint within its limits (docs/learning.md).
     fit_to_limits: str = "shrink"
     min_scale: float = 0.3
-    #: "shrink" never draws a gesture smaller than this across (cm; the larger side of its box in the
-    #: plane) unless it was mapped smaller: below it a person hardly sees the shape, so time gives way.
+    #: The robot draws every gesture at least this big across (cm; the larger side of its box in the plane):
+    #: "reach" maps a gesture small in the image up to it, and "shrink" stops there, so time gives way.
     min_size_cm: float = 21.0
     #: A gesture too fast for the arm where it was mapped is moved within reach to where the joints'
     #: levers keep the person's tempo best, if that is closer to it (``motion_cpu/planning/placement.py``).
@@ -252,6 +256,7 @@ class Ssga2Config:
         f.bool_(s, "follow_gesture", self.follow_gesture)
         f.number(s, "max_points", self.max_points, lo=self.intermediate_points, hi=1000, integer=True)
         f.number(s, "shape_tolerance", self.shape_tolerance, lo=0.0, lo_open=True, hi=1.0)
+        f.number(s, "smooth_frames", self.smooth_frames, lo=1, hi=100, integer=True)
         f.number(s, "eta", self.eta, lo=0.0)
         f.number(s, "init_noise_rad", self.init_noise_rad, lo=0.0, hi=3.2)
         f.number(s, "mutation_min_rad", self.mutation_min_rad, lo=0.0, lo_open=True, hi=3.2)

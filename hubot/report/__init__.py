@@ -12,6 +12,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from common.config import Config
 from common.errors import HubotError
 from hubot.report import figures, html, stages
@@ -44,7 +46,9 @@ def _fidelity(s: Session, ep: Episode, image_size: tuple[int, int]) -> tuple[dic
         return None, f"no fidelity figure for {ep.name}: {err}"
     return {"gesture": ep.name, "episode": ep.index + 1, "result": ep.result, "answer": ep.detail.get("answer"),
             "hand": hand, "disparity": _r(r.disparity), "timing_error": _r(r.timing_error),
-            "direction_kept": bool(r.direction_kept)}, ""
+            "direction_kept": bool(r.direction_kept),
+            # How big the robot drew it (sim truth): the larger side of its hand path's box in the target plane.
+            "extent_cm": _r(float(np.max(np.ptp(np.asarray(xyz)[:, 1:], axis=0))) * 100.0, 1)}, ""
 
 
 def _stage_figures(s: Session, cfg: Config, out: Path) -> tuple[list[dict[str, str]], str]:

@@ -61,7 +61,8 @@ def page(summary: dict[str, Any]) -> str:
     if s.get("fidelity"):
         parts.append("<h2>Imitation fidelity</h2>")
         parts.append(_table(s["fidelity"], [("gesture", "gesture"), ("disparity", "disparity"),
-                                            ("timing_error", "timing error"), ("direction_kept", "direction kept")]))
+                                            ("timing_error", "timing error"), ("direction_kept", "direction kept"),
+                                            ("extent_cm", "robot hand cm")]))
     if s.get("behaviour_changes"):
         parts.append("<h2>Behaviour</h2><details><summary>Every switch the motion process made, with its reason "
                      f"({len(s['behaviour_changes'])})</summary>")

@@ -14,6 +14,9 @@ import numpy as np
 
 from common.config.learning import FsnnConfig
 from motion_cpu.learning.fsnn import Fsnn, FsnnError
+from motion_cpu.planning.targets import smooth_path
+
+__all__ = ["smooth_path"]  # the hand path's smoothing, shared with the planning (re-exported)
 
 
 def _check_path(path_px: np.ndarray) -> np.ndarray:
@@ -21,17 +24,6 @@ def _check_path(path_px: np.ndarray) -> np.ndarray:
     if path_px.ndim != 2 or path_px.shape[1] != 2 or len(path_px) < 2 or not np.all(np.isfinite(path_px)):
         raise FsnnError(f"a hand path must be a finite array (T >= 2, 2) in pixels, got shape {path_px.shape}")
     return path_px
-
-
-def smooth_path(path_px: np.ndarray, frames: int) -> np.ndarray:
-    """Centred moving average over ``frames`` frames (ends held), so tracker jitter does not add arc length."""
-    path_px = _check_path(path_px)
-    if frames <= 1:
-        return path_px
-    half = frames // 2
-    padded = np.pad(path_px, ((half, frames - 1 - half), (0, 0)), mode="edge")
-    kernel = np.ones(frames) / frames
-    return np.stack([np.convolve(padded[:, k], kernel, mode="valid") for k in range(2)], axis=-1)
 
 
 def resample_by_arc_length(path_px: np.ndarray, points: int) -> np.ndarray:

@@ -20,6 +20,20 @@ class TargetError(HubotError):
     """A hand path cannot be turned into target points."""
 
 
+def smooth_path(path_px: np.ndarray, frames: int) -> np.ndarray:
+    """Centred moving average over ``frames`` frames (ends held), so tracker jitter adds neither arc length
+    (the encoding) nor acceleration (the plan)."""
+    path_px = np.asarray(path_px, dtype=float)
+    if path_px.ndim != 2 or path_px.shape[1] != 2 or len(path_px) < 2 or not np.all(np.isfinite(path_px)):
+        raise TargetError(f"a hand path must be a finite array (T >= 2, 2) in pixels, got shape {path_px.shape}")
+    if frames <= 1:
+        return path_px
+    half = frames // 2
+    padded = np.pad(path_px, ((half, frames - 1 - half), (0, 0)), mode="edge")
+    kernel = np.ones(frames) / frames
+    return np.stack([np.convolve(padded[:, k], kernel, mode="valid") for k in range(2)], axis=-1)
+
+
 def resample(path: np.ndarray, m: int) -> np.ndarray:
     """``m`` points evenly spaced by arc length along a polyline ``path`` (n, d)."""
     path = np.asarray(path, dtype=float)
@@ -75,8 +89,9 @@ def plane_map(path_uv: np.ndarray, arm: str, *, image_size: tuple[int, int] = (1
     """How a hand path (n, 2) in pixels maps into the arm's plane (``Ssga2Config.target_mapping``).
 
     "reach": the path's box centre goes where the path, at ``reach_gain`` times the scale that fits
-    the whole image into the arm's reachable region (``reach_margin_m`` inside it), lies deepest in
-    the region; a path that would leave it is scaled down until it fits. "square": the image onto
+    the whole image into the arm's reachable region (``reach_margin_m`` inside it), or at
+    ``min_size_cm`` across if that is larger, lies deepest in the region; a path that would leave it
+    is scaled down until it fits. "square": the image onto
     a fixed square of half-size ``target_half_size_m`` around :func:`plane_center_m`.
     """
     width, height = image_size
@@ -90,6 +105,11 @@ def plane_map(path_uv: np.ndarray, arm: str, *, image_size: tuple[int, int] = (1
     region = reach.region(arm, config.target_plane_x_m)
     y0, y1, z0, z1 = region.extent_m(config.reach_margin_m)
     nominal = config.reach_gain * min((y1 - y0) / width, (z1 - z0) / height)
+    # Never smaller than the size floor: how big a gesture looks in the image depends on how far away the
+    # person stands, not on the gesture; the robot draws every one at least min_size_cm across.
+    extent_px = float(np.max(np.ptp(path, axis=0)))
+    if extent_px > 0.0:
+        nominal = max(nominal, config.min_size_cm / 100.0 / extent_px)
     # The path as the robot draws it, in (y, z) per pixel: mirrored left-right, image up is +z.
     shape = np.stack([-path[:, 0], -path[:, 1]], axis=-1)
     placed = reach.fit(region, shape, nominal, config.reach_margin_m, centre[1:])
@@ -210,6 +230,8 @@ def gesture_points(path_uv: np.ndarray, timestamps_s: np.ndarray, config: Ssga2C
 def gesture_targets(path_uv: np.ndarray, timestamps_s: np.ndarray, arm: str, *,
                     image_size: tuple[int, int] = (160, 120),
                     config: Ssga2Config = Ssga2Config()) -> tuple[np.ndarray, np.ndarray]:
-    """Targets (m, 3) in metres and their times (m,) in s for a demonstrated gesture (see gesture_points)."""
-    pts, times_s = gesture_points(path_uv, timestamps_s, config)
-    return map_to_plane(pts, arm, image_size=image_size, config=config, path_uv=path_uv), times_s
+    """Targets (m, 3) in metres and their times (m,) in s for a demonstrated gesture (see gesture_points), from
+    the hand path smoothed over ``config.smooth_frames``."""
+    path = smooth_path(path_uv, config.smooth_frames)
+    pts, times_s = gesture_points(path, timestamps_s, config)
+    return map_to_plane(pts, arm, image_size=image_size, config=config, path_uv=path), times_s

@@ -307,7 +307,8 @@ def _planned_at_full_size():
     # Starts around theta^INIT only (eq. 6): both circles then land in the same basin, so the score
     # compares the same reproduction at two sizes. With the uniform pool the small circle found a
     # smoother basin of its own (f_d 0.13 against 0.21), which the size-free score rightly prefers.
-    return replace(Config(), ssga2=Ssga2Config(fit_to_limits="slow", init_uniform_share=0.0))
+    # No size floor: the two circles are to be drawn at their two sizes (by default both at least 21 cm).
+    return replace(Config(), ssga2=Ssga2Config(fit_to_limits="slow", init_uniform_share=0.0, min_size_cm=0.0))
 
 
 def test_a_larger_faithful_reproduction_is_not_replaced_by_a_smaller_one(tmp_path):

@@ -72,12 +72,16 @@ def test_shrinking_stops_at_the_size_floor_and_time_gives_way_beyond_it():
     assert free_scale < scale and extent_cm(free) < cfg.min_size_cm - 2.0, "without the floor it shrinks further"
 
 
-def test_a_gesture_shown_smaller_than_the_floor_is_not_drawn_larger():
-    uv, t = shown("circle_cw", 5.0, size=0.25)  # a small circle, slow: nothing to give up
+def test_a_gesture_shown_small_in_the_image_is_drawn_at_the_size_floor():
+    # A person far from the camera draws small in the image: the robot still draws it min_size_cm across.
+    uv, t = shown("circle_cw", 5.0, size=0.25)  # 18 px across, slow: nothing to give up
     plan, scale, targets, cfg = planned(uv, t)
     mapped_cm = float(np.max(np.ptp(targets[:, 1:], axis=0))) * 100.0
-    assert mapped_cm < cfg.min_size_cm and scale == 1.0
-    assert extent_cm(plan) == pytest.approx(mapped_cm, abs=0.3)
+    assert mapped_cm == pytest.approx(cfg.min_size_cm, abs=0.1) and scale == 1.0
+    assert extent_cm(plan) == pytest.approx(cfg.min_size_cm, abs=0.3)
+    # With no floor, the image's scale alone: about 8 cm.
+    small, _, small_targets, _ = planned(uv, t, min_size_cm=0.0)
+    assert extent_cm(small) < 0.5 * cfg.min_size_cm
 
 
 def test_a_repetition_is_drawn_where_its_node_s_best_was_drawn(tmp_path):

@@ -55,11 +55,15 @@ def test_reach_mapping_sizes_gestures_against_the_arm(arm):
     assert np.all(region.inside(t[:, 1], t[:, 2], cfg.reach_margin_m))
     m0, m1, n0, n1 = region.extent_m(cfg.reach_margin_m)
     assert max((t[:, 1].max() - t[:, 1].min()) / (m1 - m0), (t[:, 2].max() - t[:, 2].min()) / (n1 - n0)) > 0.8
-    # Twice the reach gain, twice the size where it fits.
+    # Twice the reach gain, twice the size where it fits (with no size floor).
     small = circle * 0.3 + 50.0
-    a = image_path_to_targets(small, arm, 60, config=cfg)
-    b = image_path_to_targets(small, arm, 60, config=Ssga2Config(reach_gain=2 * cfg.reach_gain))
+    a = image_path_to_targets(small, arm, 60, config=Ssga2Config(min_size_cm=0.0))
+    b = image_path_to_targets(small, arm, 60, config=Ssga2Config(reach_gain=2 * cfg.reach_gain, min_size_cm=0.0))
     assert np.ptp(b[:, 1]) == pytest.approx(2.0 * np.ptp(a[:, 1]), rel=1e-6)
+    # With the floor, a gesture small in the image (a person far away) is drawn min_size_cm across.
+    assert 100.0 * np.ptp(a[:, 1]) < 10.0
+    floored = image_path_to_targets(small, arm, 60, config=cfg)
+    assert 100.0 * max(np.ptp(floored[:, 1]), np.ptp(floored[:, 2])) == pytest.approx(cfg.min_size_cm, rel=0.03)
 
 
 @pytest.mark.parametrize("arm", ["right", "left"])
