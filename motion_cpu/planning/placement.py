@@ -2,8 +2,8 @@
 
 The mapping (``targets.plane_map``) centres a gesture where it lies deepest in the arm's
 reachable region. How fast the arm can draw it there depends on the levers: the sim's wave,
-20 cm across at 2.5 s, asks a shoulder joint for 1.9x its acceleration limit in front of the
-shoulder and fits above it. :func:`candidates` tries every translation of the targets on a
+21 cm across at 2.5 s, asks a shoulder joint for 1.9x its acceleration limit in front of the
+shoulder, and is played a third as late 18 cm higher. :func:`candidates` tries every translation of the targets on a
 grid over the region that keeps them ``margin_m`` inside, moves a plan's configurations onto
 each (minimum-norm IK steps, ``local_search.restore``) and estimates the time the arm loses to
 its limits there (:func:`time_lost`); ``fit.plan_within_limits`` plans the best few and keeps
@@ -16,7 +16,9 @@ from scipy.interpolate import CubicSpline
 
 from common.joints import ARM_JOINTS, BY_NAME, arm_limits
 from motion_cpu.planning import kinematics, reach
+from motion_cpu.planning.clip import LIMIT_SHARE
 from motion_cpu.planning.local_search import restore
+from motion_cpu.planning.timing import PARAMETRISE_SHARES
 
 #: Grid step of the translations tried (m), and IK steps that move a plan onto each.
 STEP_M = 0.05
@@ -25,8 +27,8 @@ RESTORE_STEPS = 10
 ON_TARGET_M = 3e-3
 #: Instants along the gesture at which the joints' speed and acceleration are checked.
 SAMPLES = 120
-#: The share of the limits the player's timing keeps to (``timing.PARAMETRISE_SHARES[0]`` x ``clip.LIMIT_SHARE``).
-SHARE = 0.92 * 0.8
+#: The share of the limits the player's timing keeps to.
+SHARE = PARAMETRISE_SHARES[0] * LIMIT_SHARE
 #: Places estimated to lose less time than the plan's own by this share of the gesture's duration are tried,
 #: at most CANDIDATES of them (each is planned: the estimate moves a plan by IK alone, without eq. 7's f_d).
 MIN_GAIN = 0.02

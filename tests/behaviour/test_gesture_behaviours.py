@@ -150,8 +150,10 @@ def test_an_answer_is_played_at_the_tempo_of_the_gesture_it_answers(rig):
     answering = wait_event("answering")
     # Neither falls behind the person's clock by more than the tolerance (the trial's size was fitted).
     assert answering["gave_up"] == "nothing" and answering["lateness"] <= 0.07, (trial, answering)
-    # The answer plays for the gesture's 3.2 s, late by at most the tolerance, plus the smoothing's lead.
-    assert 3.2 <= answering["duration_s"] <= 3.2 * 1.07 + 0.15 < trial["duration_s"] + 0.8 + 0.15
+    # The answer plays for the gesture's 3.2 s, late by at most the tolerance, plus the smoothing's lead:
+    # 0.8 s longer than the trial played, not at the tempo the motion was learned at.
+    assert 3.2 <= answering["duration_s"] <= 3.2 * 1.07 + 0.15
+    assert abs(answering["duration_s"] - trial["duration_s"] - 0.8) <= 0.07 * 3.2 + 0.15, (trial, answering)
     wait_event("answered")
 
 

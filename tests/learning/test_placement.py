@@ -80,7 +80,7 @@ def test_a_gesture_shown_small_in_the_image_is_drawn_at_the_size_floor():
     assert mapped_cm == pytest.approx(cfg.min_size_cm, abs=0.1) and scale == 1.0
     assert extent_cm(plan) == pytest.approx(cfg.min_size_cm, abs=0.3)
     # With no floor, the image's scale alone: about 8 cm.
-    small, _, small_targets, _ = planned(uv, t, min_size_cm=0.0)
+    small, _, _, _ = planned(uv, t, min_size_cm=0.0)
     assert extent_cm(small) < 0.5 * cfg.min_size_cm
 
 
