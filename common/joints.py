@@ -58,6 +58,9 @@ WHEELS: tuple[Joint, ...] = (
 
 BY_NAME: dict[str, Joint] = {j.name: j for j in JOINTS}
 BY_NODE: dict[int, Joint] = {j.node_id: j for j in JOINTS}
+#: Every servo the controller commands: the position joints, then the wheels; and by name.
+ALL_SERVOS: tuple[Joint, ...] = (*JOINTS, *WHEELS)
+BY_ANY_NAME: dict[str, Joint] = {j.name: j for j in ALL_SERVOS}
 
 #: The 4 arm joints of each arm, in chain order (shoulder to elbow).
 ARM_JOINTS: dict[str, tuple[str, ...]] = {

@@ -20,7 +20,7 @@ import can
 from common.can import protocol as proto
 from common.can.io import Sender
 from common.errors import CanFrameError
-from common.joints import JOINTS, WHEELS
+from common.joints import BY_ANY_NAME
 from common.ratelimit import RateLimitedLog
 from motion_cpu.actuation import bus_watch as bw
 from motion_cpu.actuation.bus_watch import JointHealth
@@ -29,8 +29,6 @@ from motion_cpu.actuation.safety import BUS, Safety
 log = logging.getLogger(__name__)
 
 FRAME_KIND = {proto.JointCommandFrame: "JointCommand", proto.WheelCommandFrame: "WheelCommand"}
-BY_ANY_NAME = {j.name: j for j in (*JOINTS, *WHEELS)}
-
 #: Called with the driver's lock held: restart these nodes' limiters from their measured pose (None: every node).
 Reseed = Callable[[int | None], None]
 #: A controller frame this process did not send: (kind, reason, event detail, attack?); an engage is no attack.

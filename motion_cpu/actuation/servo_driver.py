@@ -25,7 +25,7 @@ import numpy as np
 from common.can.io import FixedRateLoop, Receiver, Sender
 from common.config.cia402 import Cia402Config
 from common.config.network import CanConfig
-from common.joints import BY_NAME, JOINTS, NEUTRAL_POSE_RAD, WHEELS
+from common.joints import ALL_SERVOS, BY_ANY_NAME, BY_NAME, JOINTS, NEUTRAL_POSE_RAD, WHEELS
 from common.ratelimit import RateLimitedLog
 from motion_cpu.actuation import bus_watch as bw
 from motion_cpu.actuation.bus_watch import EventLimiter, JointHealth
@@ -38,8 +38,6 @@ log = logging.getLogger(__name__)
 
 #: A trajectory source: given monotonic time (s), the wanted value of each joint (rad) and wheel (rad/s).
 TrajectorySource = Callable[[float], Mapping[str, float]]
-ALL = (*JOINTS, *WHEELS)
-BY_ANY_NAME = {j.name: j for j in ALL}
 
 __all__ = ["JointHealth", "ServoDriver", "TrajectorySource"]
 
@@ -67,8 +65,8 @@ class ServoDriver:
         self._lock = threading.Lock()
         #: Held for a whole command cycle (and by a release), never by an engage.
         self._cycle_lock = threading.Lock()
-        self.health = {j.node_id: bw.new_health(j) for j in ALL}
-        self._limiters = {j.node_id: JointLimiter([j], self.period_s) for j in ALL}
+        self.health = {j.node_id: bw.new_health(j) for j in ALL_SERVOS}
+        self._limiters = {j.node_id: JointLimiter([j], self.period_s) for j in ALL_SERVOS}
         for j in JOINTS:
             self._limiters[j.node_id].reset({j.name: NEUTRAL_POSE_RAD[j.name]})
         self.targets: dict[str, float] = {j.name: NEUTRAL_POSE_RAD[j.name] for j in JOINTS} | {w.name: 0.0 for w in WHEELS}
@@ -262,7 +260,7 @@ class ServoDriver:
         attempted = sent = 0
         drive_targets: dict[str, float] = {}
         hubot_targets: dict[str, float] = {}
-        for j in ALL:
+        for j in ALL_SERVOS:
             h = self.health[j.node_id]
             if not self._streamable(h):
                 h.streaming = False
