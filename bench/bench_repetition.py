@@ -45,6 +45,7 @@ from motion_cpu.learning.learner import ImitationLearner  # noqa: E402
 from motion_cpu.learning.segmentation import Gesture  # noqa: E402
 from motion_cpu.planning import kinematics, ssga2  # noqa: E402
 from motion_cpu.planning.clip import Clip  # noqa: E402
+from motion_cpu.planning import placement  # noqa: E402
 from motion_cpu.planning.targets import gesture_targets  # noqa: E402
 from motion_cpu.planning.timing import time_clip  # noqa: E402
 from sim.gesture_library import GESTURE_NAMES  # noqa: E402
@@ -88,6 +89,8 @@ def warm_against_cold(cfg: Config, gesture: Gesture, previous, scale: float, see
     centre = targets.mean(axis=0)
     goal = centre + scale * (targets - centre)
     warm_init = ssga2.resample_trajectory(previous.trajectory_rad, previous.times_s, times_s)
+    if s2.place_for_tempo:  # where the node's best was drawn, as the trial plans it (it may have been moved)
+        goal = placement.where_drawn(ARM, warm_init, goal, s2.target_plane_x_m, s2.reach_margin_m)
     runs = {}
     for label, initial, config in (("cold", None, s2), ("warm", warm_init, s2),
                                    ("warm_short", warm_init, replace(s2, warm_ga_share=s2.ga_share))):
