@@ -9,7 +9,7 @@ import json
 import logging
 import threading
 from pathlib import Path
-from typing import Callable, TypeVar
+from typing import Callable, Mapping, TypeVar
 
 import zenoh
 
@@ -115,11 +115,14 @@ def zenoh_config(cfg: ZenohConfig, *, listen: list[str] | None = None, connect: 
 
 
 def open_session(cfg: ZenohConfig, *, role: str = "connect", extra_listen: list[str] | None = None,
-                 connect_timeout_s: float | None = None) -> zenoh.Session:
+                 connect_timeout_s: float | None = None,
+                 ingress_max_hz: Mapping[str, float] | None = None) -> zenoh.Session:
     """Open a session: ``role="listen"`` listens on the entry endpoint, ``"connect"`` connects to it.
 
     With credentials (``zenoh.password_file``) a connecting process is a Zenoh client of the entry; it then
-    blocks until the entry accepts it, or ``connect_timeout_s`` passes (BusError).
+    blocks until the entry accepts it, or ``connect_timeout_s`` passes (BusError). ``ingress_max_hz``: the
+    most puts per second the session takes from each connection on each of these keys (Zenoh's ingress
+    downsampling drops the rest before any callback runs).
     """
     listen = list(cfg.listen) + list(extra_listen or [])
     connect: list[str] = []
@@ -132,6 +135,11 @@ def open_session(cfg: ZenohConfig, *, role: str = "connect", extra_listen: list[
     client = role == "connect" and cfg.authenticated
     timeout_ms = -1 if connect_timeout_s is None else max(1, int(connect_timeout_s * 1000))
     conf = zenoh_config(cfg, listen=listen or None, connect=connect, client=client, connect_timeout_ms=timeout_ms)
+    limits = {key: hz for key, hz in (ingress_max_hz or {}).items() if hz > 0}
+    if limits:
+        conf.insert_json5("downsampling", json.dumps([{
+            "id": "ingress-limits", "flows": ["ingress"], "messages": ["put"],
+            "rules": [{"key_expr": key, "freq": float(hz)} for key, hz in limits.items()]}]))
     try:
         return zenoh.open(conf)
     except zenoh.ZError as err:

@@ -65,7 +65,10 @@ class Motion:
         self.inbox = Inbox()
         self.peers: set[str] = set()
         self._peers_lock = threading.Lock()
-        self.session = open_session(cfg.zenoh, role="listen")
+        # The sensing streams are rate-limited at the door: a flood on them is dropped by Zenoh, not parsed here.
+        stream_hz = cfg.zenoh.sensing_ingress_max_hz
+        self.session = open_session(cfg.zenoh, role="listen",
+                                    ingress_max_hz={self.keys.sensing_hand: stream_hz, self.keys.sensing_human: stream_hz})
         stack.callback(self.session.close)
         self.events = EventSink(self.session, self.keys.motion_events)
         stack.callback(self.events.close)

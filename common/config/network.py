@@ -87,9 +87,15 @@ class ZenohConfig:
     #: tls/ endpoints: the listening process's certificate and private key (deploy/make-certs.sh makes them).
     tls_cert_file: str = ""
     tls_key_file: str = ""
+    #: The motion process takes at most this many samples per second from each connection on each sensing
+    #: stream key (hubot/sensing/hand, hubot/sensing/human; the camera's rate is 30); Zenoh drops the rest
+    #: before they reach Python, so a flood there cannot delay the e-stop. 0: no limit. The operator keys
+    #: (e-stop, mode) are never limited.
+    sensing_ingress_max_hz: float = 240.0
 
     def __post_init__(self) -> None:
         s = "zenoh"
+        f.number(s, "sensing_ingress_max_hz", self.sensing_ingress_max_hz, lo=0.0, hi=100000.0)
         self._check_auth(s)
         f.text(s, "prefix", self.prefix)
         if self.prefix.startswith("/") or self.prefix.endswith("/") or any(c in self.prefix for c in "*$?#"):

@@ -1,6 +1,9 @@
 """Hostile input on every key the motion process subscribes: 10^4 malformed payloads per key crash
-nothing, are all counted, move nothing, and leave memory flat (real processes: bridge, motion, sim).
-Whether the command stream keeps its rate through a flood is timing: bench/bench_estop.py measures it."""
+nothing, move nothing, and leave memory flat (real processes: bridge, motion, sim). Every payload on the
+operator keys is rejected and counted; on the sensing streams Zenoh takes at most
+``zenoh.sensing_ingress_max_hz`` a second from the flooder and drops the rest before Python, and what it
+takes is counted. Whether the command stream and the e-stop keep their time through a flood is timing:
+bench/bench_estop.py measures it."""
 from __future__ import annotations
 
 import random
@@ -60,6 +63,19 @@ def flood(stack, keys: list[str], rng: random.Random) -> None:
         pub.undeclare()
 
 
+def settled(count, at_least: int, timeout_s: float) -> int:
+    """``count()`` once it reached ``at_least`` and then did not change for a second (within ``timeout_s``)."""
+    last = {"value": None, "since": time.monotonic()}
+
+    def steady() -> int | None:
+        value, now = count(), time.monotonic()
+        if value != last["value"]:
+            last.update(value=value, since=now)
+            return None
+        return value if value >= at_least and now - last["since"] >= 1.0 else None
+    return wait_for(steady, timeout_s, f"at least {at_least} rejected payloads counted, then no more", step_s=0.25)
+
+
 def test_ten_thousand_malformed_payloads_per_key(tmp_path):
     stack = Stack(tmp_path, motion_args=["--mode", "imitation"])
     try:
@@ -68,15 +84,21 @@ def test_ten_thousand_malformed_payloads_per_key(tmp_path):
                                                               for j in m["joints"].values()), 30,
                  "every servo commanded (out of its boot hold)")
         keys = [stack.keys.motion_mode, stack.keys.motion_estop, stack.keys.sensing_hand, stack.keys.sensing_human]
-        total = PER_KEY * len(keys)
+        operator_total = 2 * PER_KEY  # the e-stop and mode keys are never rate-limited: all counted
+        stream_hz = stack.cfg.zenoh.sensing_ingress_max_hz
         rss = [rss_mb(pid)]
         t_flood = time.monotonic()
         for round_no in range(2):  # the second flood shows whether memory grows with the input
             before = stack.state("motion")["rejected_messages"]
+            t0 = time.monotonic()
             flood(stack, keys, random.Random(round_no))
-            wait_for(lambda: stack.state("motion")["rejected_messages"] - before >= total, 180,
-                     f"{total} rejected payloads counted", step_s=0.5)
-            assert stack.state("motion")["rejected_messages"] - before == total
+            flood_s = time.monotonic() - t0
+            counted = settled(lambda: stack.state("motion")["rejected_messages"] - before, operator_total, 180)
+            # The two sensing keys let through at most their rate limit over the flood (and a little slack for
+            # the limiter's first sample and the flood's ramp), far fewer than the 2 x 10^4 sent.
+            streams = counted - operator_total
+            assert 0 < streams <= 2 * (stream_hz * flood_s * 1.25 + 10), (counted, flood_s)
+            assert streams < PER_KEY
             rss.append(rss_mb(pid))
         state = stack.state("motion")
         assert state["mode"] == "imitation" and state["estop"] is False
