@@ -162,16 +162,17 @@ class EventLimiter:
     def __init__(self, emit: Emit | None, period_s: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
         self._emit, self.period_s, self._clock = emit, period_s, clock
         self._lock = threading.Lock()
-        self._last: dict[str, float] = {}
-        self._pending: dict[str, dict] = {}
-        self._count: dict[str, int] = {}
+        #: Per slot, (kind, key): the last event's time, the occurrences pending and their count.
+        self._last: dict[tuple[str, object], float] = {}
+        self._pending: dict[tuple[str, object], dict] = {}
+        self._count: dict[tuple[str, object], int] = {}
         self.totals: dict[str, int] = {}
 
     def __call__(self, kind: str, *, key: object = None, **detail: object) -> None:
         """One occurrence; ``key`` limits it apart from the kind's others (an EMCY code: a fault's code is
         never merged into a burst of heartbeat-lost EMCYs)."""
         now = self._clock()
-        slot = kind if key is None else f"{kind}\x00{key}"
+        slot = (kind, key)
         with self._lock:
             self.totals[kind] = self.totals.get(kind, 0) + 1
             self._count[slot] = self._count.get(slot, 0) + 1
@@ -189,15 +190,15 @@ class EventLimiter:
             ready = [(k, self._take(k, now)) for k in list(self._pending)]
         for slot, out in ready:
             if out:
-                self._send(slot.split("\x00", 1)[0], out)
+                self._send(slot[0], out)
 
-    def _take(self, slot: str, now: float) -> dict | None:
+    def _take(self, slot: tuple[str, object], now: float) -> dict | None:
         last = self._last.get(slot)
         if slot not in self._pending or (last is not None and now - last < self.period_s):
             return None
         self._last[slot] = now
         detail = self._pending.pop(slot)
-        detail.update(count=self._count.pop(slot, 0), total=self.totals[slot.split("\x00", 1)[0]])
+        detail.update(count=self._count.pop(slot, 0), total=self.totals[slot[0]])
         return detail
 
     def _send(self, kind: str, detail: dict) -> None:
