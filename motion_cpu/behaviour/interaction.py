@@ -144,17 +144,17 @@ class InteractionBehaviour(FacingBehaviour):
         timing = answer_timing(motion, gesture.duration_s, self.cfg.answer_tempo_range)
         clip = timing.clip
         answer, clips = self.policy.clips(self.policy.choose(match.node), match.node, clip)
+        recognised = {"node": match.node, "quantisation_error": qe, "arm": motion.arm, "answer": answer,
+                      "frames": frames}
         if not alive():
-            self.ctx.emit("recognised", node=match.node, quantisation_error=qe, arm=motion.arm, answer=answer,
-                          frames=frames)
+            self.ctx.emit("recognised", **recognised)
             self.worker.skip(gesture, f"recognised as node {match.node}, not answered: the interaction ended first",
                              node=match.node)
             return motion
         end_s = self.worker.player.play(self.owner, clips, self.ctx.clock())
         t2 = time.perf_counter()
         # Said once the arm has its clips: publishing the event is not on the way to the first command.
-        self.ctx.emit("recognised", node=match.node, quantisation_error=qe, arm=motion.arm, answer=answer,
-                      frames=frames)
+        self.ctx.emit("recognised", **recognised)
         self.worker.moving()
         self.last_answer = {"node": match.node, "answer": answer, "frames": frames,
                             "arms": [c.arm for c, _ in clips], "delays_s": [round(d * self.worker.player.last_slowdown, 3) for _, d in clips],
