@@ -40,6 +40,7 @@ from evaluation.synthetic_gestures import plane_to_image  # noqa: E402
 from motion_cpu.planning.clip import Clip  # noqa: E402
 from motion_cpu.planning import kinematics, ssga2  # noqa: E402
 from motion_cpu.learning.learner import plan_trial  # noqa: E402
+from motion_cpu.planning.reach import plane_extent_m  # noqa: E402
 from motion_cpu.planning.timing import time_clip  # noqa: E402
 from motion_cpu.planning.targets import gesture_targets, image_path_to_targets  # noqa: E402
 from sim.gesture_library import GESTURE_NAMES, generate, load_csv  # noqa: E402
@@ -75,7 +76,7 @@ def demonstration(path_xy: np.ndarray, warp: float, duration_s: float | None = N
 
 def extent_cm(xyz: np.ndarray) -> float:
     """The hand path's size: the larger side of its box in the target plane (y, z), in cm."""
-    return float(np.max(np.ptp(np.asarray(xyz)[:, 1:], axis=0))) * 100.0
+    return plane_extent_m(xyz) * 100.0
 
 
 def reproduce(uv: np.ndarray, t: np.ndarray, arm: str, stage: str, seed: int

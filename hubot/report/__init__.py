@@ -12,12 +12,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from common.config import Config
 from common.errors import HubotError
 from hubot.report import figures, html, stages
 from hubot.report.session import Episode, Session, load
+from motion_cpu.planning.reach import plane_extent_m
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +47,7 @@ def _fidelity(s: Session, ep: Episode, image_size: tuple[int, int]) -> tuple[dic
             "hand": hand, "disparity": _r(r.disparity), "timing_error": _r(r.timing_error),
             "direction_kept": bool(r.direction_kept),
             # How big the robot drew it (sim truth): the larger side of its hand path's box in the target plane.
-            "extent_cm": _r(float(np.max(np.ptp(np.asarray(xyz)[:, 1:], axis=0))) * 100.0, 1)}, ""
+            "extent_cm": _r(plane_extent_m(xyz) * 100.0, 1)}, ""
 
 
 def _stage_figures(s: Session, cfg: Config, out: Path) -> tuple[list[dict[str, str]], str]:

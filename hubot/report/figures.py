@@ -84,7 +84,7 @@ def reach_axes(ax, arm: str, xyz: np.ndarray, plane_x_m: float | None = None, co
     if len(xyz):
         ax.plot(xyz[:, 1], xyz[:, 2], "-", color=colour)
         ax.plot(xyz[0, 1], xyz[0, 2], "o", color="tab:green")
-        size = float(np.max(np.ptp(xyz[:, 1:], axis=0))) * 100.0
+        size = reach.plane_extent_m(xyz) * 100.0
         ax.text(0.02, 0.02, f"{size:.0f} cm across", transform=ax.transAxes, fontsize=7)
     pad = 0.04
     # Seen from the front, facing the robot: its left (+y) on the viewer's right.

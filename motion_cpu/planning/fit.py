@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from motion_cpu.planning import kinematics, placement
+from motion_cpu.planning import kinematics, placement, reach
 from motion_cpu.planning.clip import Clip
 from motion_cpu.planning.ssga2 import PlanResult
 from motion_cpu.planning.timing import time_motion
@@ -80,10 +80,8 @@ def report(plan: PlanResult, arm: str, scale: float = 1.0, tolerance: float = TI
 def fit_fields(plan: PlanResult, arm: str, scale: float = 1.0) -> dict[str, Any]:
     """A trial event's fields on the fit: scale, too_fast, lateness, duration_ratio, gave_up, and the
     hand's planned extent ``size_cm`` (the larger side of its box in the target plane)."""
-    from motion_cpu.planning import kinematics
     fit = plan.fit if isinstance(plan.fit, Fit) else report(plan, arm, scale)
-    xyz = kinematics.forward(arm, plan.trajectory_rad)
-    out = {"size_cm": round(float(np.max(np.ptp(xyz[:, 1:], axis=0))) * 100.0, 1)}
+    out = {"size_cm": round(reach.plane_extent_m(kinematics.forward(arm, plan.trajectory_rad)) * 100.0, 1)}
     return out | (fit.as_event() if fit is not None else {"scale": round(scale, 3), "gave_up": "untimed"})
 
 
@@ -106,15 +104,14 @@ def _size_for(plan: PlanResult, arm: str, goal: float, smallest: float) -> float
 def size_floor(targets: np.ndarray, min_scale: float, min_size_m: float) -> float:
     """The smallest scale shrinking may take ``targets`` (m, 3) to: ``min_scale``, and never below
     ``min_size_m`` across (the larger side of its box in the plane) unless it was mapped smaller."""
-    extent = float(np.max(np.ptp(np.asarray(targets)[:, 1:], axis=0)))
-    return float(min(1.0, max(min_scale, min_size_m / max(extent, 1e-9))))
+    return float(min(1.0, max(min_scale, min_size_m / max(reach.plane_extent_m(targets), 1e-9))))
 
 
 def plan_within_limits(targets: np.ndarray, arm: str, plan: Planner, min_scale: float, *,
                        tolerance: float = TIMING_TOLERANCE, keep_size: bool = False,
                        place: Placer | None = None) -> tuple[PlanResult, float]:
-    """``plan(targets, initial)`` at full size (moved by ``place`` where the arm keeps the tempo better),
-    then smaller until the arm keeps the person's tempo, down to ``min_scale``: (plan, scale).
+    """``plan(targets, initial)`` at full size, then smaller until the arm keeps the person's tempo, down to
+    ``min_scale``; still too late there, moved by ``place`` where the arm keeps the tempo better: (plan, scale).
 
     The returned plan carries its :class:`Fit` (``PlanResult.fit``).
     """

@@ -14,11 +14,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from common.joints import ARM_JOINTS, BY_NAME, arm_limits
+from common.joints import arm_limits
 from motion_cpu.planning import kinematics, reach
 from motion_cpu.planning.clip import LIMIT_SHARE
 from motion_cpu.planning.local_search import restore
-from motion_cpu.planning.timing import PARAMETRISE_SHARES
+from motion_cpu.planning.timing import PARAMETRISE_SHARES, joint_limits
 
 #: Grid step of the translations tried (m), and IK steps that move a plan onto each.
 STEP_M = 0.05
@@ -42,9 +42,7 @@ def time_lost(arm: str, trajectories_rad: np.ndarray, times_s: np.ndarray) -> np
     ``SHARE`` of the limits) where r > 1: the loss is the mean of r - 1 over the gesture, along a
     cubic spline through the configurations at the person's times.
     """
-    joints = [BY_NAME[n] for n in ARM_JOINTS[arm]]
-    v_lim = np.array([j.max_velocity_rad_s for j in joints]) * SHARE
-    a_lim = np.array([j.max_acceleration_rad_s2 for j in joints]) * SHARE
+    v_lim, a_lim = joint_limits(arm, SHARE)
     spline = CubicSpline(times_s, np.moveaxis(trajectories_rad, 1, 0), axis=0, bc_type="not-a-knot")
     s = np.linspace(times_s[0], times_s[-1], SAMPLES)
     r = np.maximum(np.max(np.abs(spline(s, 1)) / v_lim, axis=-1), np.sqrt(np.max(np.abs(spline(s, 2)) / a_lim, axis=-1)))

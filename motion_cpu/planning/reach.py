@@ -63,6 +63,11 @@ class Region:
         return out
 
 
+def plane_extent_m(points_m: np.ndarray) -> float:
+    """How big a hand path (n, 3) is drawn: the larger side of its box in the target plane (y, z), in m."""
+    return float(np.max(np.ptp(np.asarray(points_m, dtype=float)[:, 1:], axis=0)))
+
+
 @functools.lru_cache(maxsize=8)
 def region(arm: str, plane_x_m: float) -> Region:
     """The arm's reachable region in the plane ``x = plane_x_m`` (computed once per arm and plane, ~0.5 s)."""

@@ -75,7 +75,8 @@ class Timing:
     method: str = "toppra"
 
 
-def _limits(arm: str, share: float) -> tuple[np.ndarray, np.ndarray]:
+def joint_limits(arm: str, share: float) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's joint speed and acceleration limits (4,) each, times ``share``."""
     joints = [BY_NAME[n] for n in ARM_JOINTS[arm]]
     return (np.array([j.max_velocity_rad_s for j in joints]) * share,
             np.array([j.max_acceleration_rad_s2 for j in joints]) * share)
@@ -90,7 +91,7 @@ def too_fast(arm: str, trajectory_rad: np.ndarray, times_s: np.ndarray, share: f
     times_s = np.asarray(times_s, dtype=float)
     spline = _spline(np.asarray(trajectory_rad, dtype=float), times_s)
     s = np.linspace(times_s[0], times_s[-1], max(50, int((times_s[-1] - times_s[0]) / GRID_S)))
-    v_lim, a_lim = _limits(arm, share)
+    v_lim, a_lim = joint_limits(arm, share)
     v = np.max(np.abs(spline(s, 1)) / v_lim)
     a = np.max(np.abs(spline(s, 2)) / a_lim)
     return float(max(1.0, v, np.sqrt(a)))
@@ -98,7 +99,7 @@ def too_fast(arm: str, trajectory_rad: np.ndarray, times_s: np.ndarray, share: f
 
 def _parametrise(arm: str, spline: CubicSpline, grid: np.ndarray, share: float) -> np.ndarray | None:
     """Path velocities s' (N+1,) at the grid points that track the person's clock, or None if TOPP-RA fails."""
-    v_lim, a_lim = _limits(arm, share)
+    v_lim, a_lim = joint_limits(arm, share)
 
     class _Path(toppra.interpolator.AbstractGeometricPath):
         def __call__(self, ss, order=0):
