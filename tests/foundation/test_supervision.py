@@ -36,6 +36,16 @@ sys.exit(run_process("toy", load_config(environ={}), App))
 """
 
 
+def _ask_exit(path, code: int) -> None:
+    """Ask a toy child to exit with ``code``: written whole, then renamed into place.
+
+    A plain write_text creates the file empty first; a child reading it in that moment exits 0.
+    """
+    tmp = path.with_suffix(".part")
+    tmp.write_text(str(code))
+    os.replace(tmp, path)
+
+
 def _supervisor(tmp_path, names, requires=None, **settings) -> Supervisor:
     overrides = [f'zenoh.entry="tcp/127.0.0.1:{free_port()}"', "can.interface=virtual"]
     overrides += [f"supervise.{k}={v}" for k, v in settings.items()]
@@ -90,7 +100,7 @@ def test_a_crashed_child_is_restarted_with_a_doubling_delay_and_the_others_keep_
         b_pid = b.pid
         for n, delay in ((1, "0.2"), (2, "0.4"), (3, "0.8")):
             pid = a.pid
-            (tmp_path / "a.exit").write_text("3")
+            _ask_exit(tmp_path / "a.exit", 3)
             wait_for(lambda: w.said(f"a exited with code 3; restart {n} of 5 in 60 s, in {delay} s"), 20, f"failure {n}")
             wait_for(lambda: a.pid != pid and a.state == "running", 20, f"restart {n}")
         assert b.pid == b_pid and b.exit_code() is None  # untouched
@@ -140,10 +150,10 @@ def test_exit_2_and_the_start_limit_stop_the_stack(tmp_path):
     w = Watching(sup)
     try:
         a, b = sup.children
-        (tmp_path / "a.exit").write_text("1")
+        _ask_exit(tmp_path / "a.exit", 1)
         wait_for(lambda: w.said("a exited with code 1; restart 1 of 1"), 20, "the first restart")
         wait_for(lambda: a.state == "running", 20, "a to be up again")
-        (tmp_path / "a.exit").write_text("1")
+        _ask_exit(tmp_path / "a.exit", 1)
         wait_for(lambda: w.result, 20, "the supervisor to give up")
         assert w.result[0] is a and "over its start limit" in a.describe_failure()
     finally:
@@ -151,7 +161,7 @@ def test_exit_2_and_the_start_limit_stop_the_stack(tmp_path):
     sup2 = _supervisor(tmp_path, ["c"])
     w2 = Watching(sup2)
     try:
-        (tmp_path / "c.exit").write_text("2")  # a clear error of ours: a restart cannot fix it
+        _ask_exit(tmp_path / "c.exit", 2)  # a clear error of ours: a restart cannot fix it
         wait_for(lambda: w2.result, 20, "the supervisor to stop at exit 2")
         assert "c exited with code 2" in w2.result[0].describe_failure() and not w2.said("restart 1")
     finally:
