@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from sensing_cpu.components import components
+
 
 #: The person's region must be at least this many times the blob's area besides the blob (the arm and body):
 #: a hand is a few % of a person, a shirt or a sleeve a third (measured on sim scenes: 1-4 % for the glove).
@@ -86,7 +88,7 @@ class BlueTracks:
         labels = np.zeros(mask.shape, np.int32)
         if w == 0 or h == 0:
             return 1, labels, np.zeros((1, 5), np.int32), np.zeros((1, 2))
-        n, roi, stats, cents = cv2.connectedComponentsWithStats(mask[y:y + h, x:x + w], connectivity=8)
+        n, roi, stats, cents = components(mask[y:y + h, x:x + w])
         labels[y:y + h, x:x + w] = roi
         stats[:, 0] += x
         stats[:, 1] += y

@@ -17,6 +17,8 @@ import numpy as np
 from common.config.perception import Ssga1Config
 
 RING = 1.6  # outer half-side / inner half-side of the template
+#: A mutation moves the centre by sigma pixels and the half-side by a third as much.
+MUTATION_AXES = np.array([1.0, 1.0, 0.35])
 
 
 @dataclass
@@ -31,22 +33,25 @@ class Match:
     evaluations: int
 
 
+#: A template's eight box edges from its (u, v, r): inner x0 y0 x1 y1, then the ring's outer x0 y0 x1 y1.
+_EDGE_CENTRE = [0, 1, 0, 1, 0, 1, 0, 1]
+_EDGE_HALF = np.array([-1.0, -1.0, 1.0, 1.0, -RING, -RING, RING, RING])
+
+
 def template_fitness(ii: np.ndarray, pop: np.ndarray) -> np.ndarray:
     """Fill inside minus fill of the ring, for every row (u, v, r) of ``pop``; ``ii`` is the integral image."""
     h, w = ii.shape[0] - 1, ii.shape[1] - 1
-    centre = pop[:, :2]
-    half = pop[:, 2:3] * np.array([[1.0], [RING]])[:, :, None]          # (2, n, 1): inner, outer
-    lo_raw, hi_raw = np.rint(centre - half), np.rint(centre + half)     # (2, n, 2): [x, y]
-    size = np.array([w, h])
-    lo = np.clip(lo_raw, 0, size).astype(np.intp)
-    hi = np.clip(hi_raw, 0, size).astype(np.intp)
-    x0, y0, x1, y1 = lo[..., 0], lo[..., 1], hi[..., 0], hi[..., 1]
-    sums = (ii[y1, x1] - ii[y0, x1] - ii[y1, x0] + ii[y0, x0]).astype(np.float64)  # (2, n)
+    raw = np.rint(pop[:, _EDGE_CENTRE] + pop[:, 2:3] * _EDGE_HALF)        # (n, 8)
+    edge = np.clip(raw, 0, (w, h, w, h, w, h, w, h)).astype(np.intp)
+    x0, y0, x1, y1 = edge[:, [0, 4]], edge[:, [1, 5]], edge[:, [2, 6]], edge[:, [3, 7]]  # (n, 2): inner, outer
+    flat, stride = ii.ravel(), w + 1
+    row0, row1 = y0 * stride, y1 * stride
+    sums = (flat[row1 + x1] - flat[row0 + x1] - flat[row1 + x0] + flat[row0 + x0]).astype(np.float64)
     areas = ((x1 - x0) * (y1 - y0)).astype(np.float64)
     # The inner area is taken unclipped, so a glove cut by the image edge scores less.
-    a_in = np.prod(np.maximum(hi_raw[0] - lo_raw[0], 1.0), axis=1)
-    ring_area = np.maximum(areas[1] - areas[0], 1.0)
-    return sums[0] / a_in - (sums[1] - sums[0]) / ring_area
+    a_in = np.maximum(raw[:, 2] - raw[:, 0], 1.0) * np.maximum(raw[:, 3] - raw[:, 1], 1.0)
+    ring_area = np.maximum(areas[:, 1] - areas[:, 0], 1.0)
+    return sums[:, 0] / a_in - (sums[:, 1] - sums[:, 0]) / ring_area
 
 
 class Ssga1:
@@ -101,20 +106,26 @@ class Ssga1:
         pop = self._clamp(self.pop, region)
         fit = template_fitness(ii, pop)
         evals = n_pop
-        while evals < cfg.evaluations_per_frame:
+        # The frame's randomness drawn at once (a few numpy calls, not a few per step).
+        steps = -(-max(cfg.evaluations_per_frame - n_pop, 0) // cfg.batch)
+        partners_all = rng.integers(0, n_pop, (steps, cfg.batch))
+        take_all = rng.random((steps, cfg.batch, 3)) < 0.5
+        noise_all = rng.standard_normal((steps, cfg.batch, 3)) * MUTATION_AXES
+        n_imm_full = int(round(cfg.immigrants * cfg.batch))
+        immigrants = self._immigrants(steps * n_imm_full, mask, region, seeds) if n_imm_full else None
+        for step in range(steps):
             n = min(cfg.batch, cfg.evaluations_per_frame - evals)
             elite = int(np.argmax(fit))
-            partners = rng.integers(0, n_pop, n)
-            # Elite crossover: each gene from the elite or the partner, then a blend towards the elite.
-            take = rng.random((n, 3)) < 0.5
-            child = np.where(take, pop[elite], pop[partners])
+            partners = partners_all[step, :n]
+            # Elite crossover: each gene from the elite or the partner.
+            child = np.where(take_all[step, :n], pop[elite], pop[partners])
             # Adaptive mutation: a worse parent mutates further (sigma in pixels; r moves a third as much).
             span = max(fit[elite] - fit.min(), 1e-9)
             sigma = cfg.sigma_min_px + cfg.sigma_scale_px * (fit[elite] - fit[partners]) / span
-            child += rng.standard_normal((n, 3)) * sigma[:, None] * np.array([1.0, 1.0, 0.35])
+            child += noise_all[step, :n] * sigma[:, None]
             n_imm = int(round(cfg.immigrants * n))
             if n_imm:
-                child[:n_imm] = self._immigrants(n_imm, mask, region, seeds)
+                child[:n_imm] = immigrants[step * n_imm_full:step * n_imm_full + n_imm]
             child = self._clamp(child, region)
             child_fit = template_fitness(ii, child)
             evals += n

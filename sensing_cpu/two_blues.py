@@ -11,6 +11,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from sensing_cpu.components import components
+
 #: The darker class's mean value under this share of the brighter's: two objects, not shading.
 DARK_SHARE = 0.6
 
@@ -22,7 +24,7 @@ def drop_darker_blue(mask: np.ndarray, value: np.ndarray, limit_px: float) -> in
     if w * h <= limit_px:
         return 0
     roi, vals = mask[y:y + h, x:x + w], value[y:y + h, x:x + w]
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
+    n, labels, stats, _ = components(roi)
     cleared = 0
     for b in range(1, n):
         if stats[b, cv2.CC_STAT_AREA] <= limit_px:
