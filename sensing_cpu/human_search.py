@@ -19,6 +19,7 @@ from common.camera import CameraModel
 from common.config.camera import CameraConfig
 from common.config.perception import SensingConfig
 from sensing_cpu.colour_reduction import ColourReduction
+from sensing_cpu.components import components
 from sensing_cpu.sphere import Pose, Sphere
 from sensing_cpu.view_turn import REGION_CHECK_PX, ViewTurn, dense_shift
 
@@ -66,6 +67,11 @@ RELEARN_AWAY_MIN, RELEARN_ALL = 0.2, 0.9
 GHOST_EDGE_RATIO, GHOST_CHECK_EVERY = 0.5, 5
 #: ... and only where the memory's border has edges at all (mean Sobel magnitude, grey levels).
 GHOST_MIN_EDGE = 8.0
+#: A changed region more than this many times as tall as it is wide, away from the image's sides, is an edge
+#: of the room the view is misplaced on by a few pixels (after a base turn the odometry is off until the
+#: image corrects it), not a person: a person is a third to a fifth as wide as tall, and is only a sliver
+#: where they come in at a side.
+THIN_REGION_RATIO = 8
 
 
 @dataclass
@@ -501,7 +507,7 @@ class HumanSearch:
                       frame_p: np.ndarray) -> np.ndarray:
         """Person-sized changed regions whose border has the memory's edges, not the frame's, are ghosts: the
         memory takes the frame there at once, and they leave the foreground (returned)."""
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+        n, labels, stats, _ = components(fg)
         big = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= self.cfg.min_person_fraction * fg.size]
         if not big:
             return fg
@@ -569,12 +575,16 @@ class HumanSearch:
 
     def _largest(self, fg: np.ndarray) -> Person | None:
         """The largest region of the foreground, if it is big enough to be a person."""
-        n, labels, stats, centroids = cv2.connectedComponentsWithStats(fg, connectivity=8)
+        n, labels, stats, centroids = components(fg)
         if n <= 1:
             return None
-        best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        area = stats[1:, cv2.CC_STAT_AREA].copy()
+        x, w, h = stats[1:, cv2.CC_STAT_LEFT], stats[1:, cv2.CC_STAT_WIDTH], stats[1:, cv2.CC_STAT_HEIGHT]
+        inside = (x > 0) & (x + w < fg.shape[1])
+        area[inside & (w * THIN_REGION_RATIO < h)] = 0  # a room's edge misplaced by a few pixels, not a person
+        best = 1 + int(np.argmax(area))
         x, y, w, h, a = (int(v) for v in stats[best])
-        if a < self.cfg.min_person_fraction * fg.size:
+        if area[best - 1] < self.cfg.min_person_fraction * fg.size:
             return None
         self.person_mask = (labels == best).view(np.uint8)
         cu, cv_ = centroids[best]

@@ -48,6 +48,9 @@ class Sensing:
         self.token = self.session.liveliness().declare_token(self.keys.alive("sensing"))
         self.camera_ok = True
         self.head = HeadPrior(cfg.sensing.head_pose_lag_s)
+        # While the head turns, a frame waits up to two pose periods for the pose of its moment.
+        rate_hz = cfg.motion.head_pose_rate_hz
+        self._pose_wait_s = 2.0 / rate_hz if rate_hz > 0 else 0.0
         # The head's servo pose moves the view only under the ``head`` camera motion model.
         if self.pipeline.human.motion == "head":
             self.inbox.subscribe(self.session, self.keys.motion_head, HeadPose.decode, self.head.add)
@@ -79,7 +82,7 @@ class Sensing:
                 self._watch_camera()
                 continue
             # Where the head looked when the frame came in (it may have waited here while the last one ran).
-            result = self.pipeline.process(frame, self.head.for_frame(self.source.arrived_s))
+            result = self.pipeline.process(frame, self.head.for_frame(self.source.arrived_s, self._pose_wait_s))
             self.human_pub.put(result.human.encode())
             self.hand_pub.put(result.hand.encode())
             if self.debug_pub is not None:

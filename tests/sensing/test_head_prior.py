@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 import math
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -52,6 +54,43 @@ def test_an_azimuth_past_pi_is_unwrapped_against_the_last_one():
     clock.t += 0.02
     prior.add(HeadPose(pan_rad=0.0, tilt_rad=0.0, base_yaw_rad=-3.1))  # the odometry wrapped at +-pi
     assert prior.for_frame(clock())[0] == pytest.approx(-3.1 - (2 * math.pi - 6.2))
+
+
+def test_past_the_newest_pose_a_turning_head_is_extrapolated_for_a_moment():
+    clock = Clock()
+    prior = HeadPrior(lag_s=0.0, clock=clock)
+    prior.add(HeadPose(pan_rad=0.0, tilt_rad=0.0))
+    clock.t += 0.02
+    prior.add(HeadPose(pan_rad=-0.04, tilt_rad=0.02))  # 2 rad/s to the right, 1 rad/s down
+    assert prior.at(clock.t + 0.01) == pytest.approx((0.06, 0.03))
+    assert prior.at(clock.t + 0.2) == pytest.approx((0.14, 0.07))  # carried on for 0.05 s at most
+
+
+def test_a_frame_waits_for_the_pose_of_its_moment_while_the_head_turns():
+    prior = HeadPrior(lag_s=0.0)  # the real clock: the pose comes from another thread
+    now = time.monotonic()
+    prior.add(HeadPose(pan_rad=0.0, tilt_rad=0.0, age_s=0.04))
+    prior.add(HeadPose(pan_rad=-0.02, tilt_rad=0.0, age_s=0.02))  # turning; the newest is 15 ms before the frame
+    frame_s = now - 0.005
+
+    def send_the_next_pose():  # the pose after the frame: the head sped up (extrapolating would say 0.035)
+        prior.add(HeadPose(pan_rad=-0.06, tilt_rad=0.0, age_s=time.monotonic() - now))
+    sender = threading.Thread(target=send_the_next_pose)
+    sender.start()
+    try:
+        azimuth, _ = prior.for_frame(frame_s, wait_s=5.0)
+    finally:
+        sender.join(5)
+    assert azimuth == pytest.approx(0.05, abs=2e-3)  # between the poses either side of the frame
+
+
+def test_a_still_head_never_waits():
+    prior = HeadPrior(lag_s=0.0)
+    prior.add(HeadPose(pan_rad=0.1, tilt_rad=0.0, age_s=0.04))
+    prior.add(HeadPose(pan_rad=0.1, tilt_rad=0.0, age_s=0.02))
+    before = time.monotonic()
+    assert prior.for_frame(before + 0.01, wait_s=5.0) == pytest.approx((-0.1, 0.0))
+    assert time.monotonic() - before < 2.5  # far inside the 5 s it would have waited
 
 
 @pytest.mark.parametrize("payload, says", [

@@ -43,3 +43,31 @@ def test_whole_view_change_relearns_background():
     assert search.update(b) is None
     assert search.relearns == 1
     assert search.update(b) is None  # b is the new memory: nothing moves
+
+
+def _still_room_then(change) -> object:
+    """A fixed camera on a textured room for 10 frames, then one frame with ``change(frame)`` painted in."""
+    rng = np.random.default_rng(2)
+    room = rng.integers(40, 200, (15, 20, 3), dtype=np.uint8).repeat(8, 0).repeat(8, 1)
+    search = HumanSearch(SensingConfig(camera_motion="fixed"))
+    for _ in range(10):
+        assert search.update(room) is None
+    frame = room.copy()
+    change(frame)
+    return search.update(frame)
+
+
+def test_a_thin_upright_strip_inside_the_view_is_a_misplaced_edge_not_a_person():
+    def strip(frame):
+        frame[20:100, 70:76] = 255  # 6 x 80 px, away from the image's sides (1/13 as wide as tall)
+    assert _still_room_then(strip) is None
+
+
+def test_a_person_shaped_region_and_a_sliver_at_the_side_are_people():
+    def person(frame):
+        frame[30:100, 70:90] = 255  # 20 x 70 px
+    def sliver(frame):
+        frame[20:100, 0:6] = 255    # someone coming in at the left side
+    found = _still_room_then(person)
+    assert found is not None and found.bbox == [70.0, 30.0, 20.0, 70.0]
+    assert _still_room_then(sliver) is not None
