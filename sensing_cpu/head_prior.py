@@ -3,9 +3,9 @@
 Human search turns its panorama memory with it: where the image alone cannot tell (a bare wall,
 blur, the person filling the view) the servos still can. The poses come at about 50 Hz, so a
 frame often arrives before the pose of its moment: while the head turns, the look-up waits a
-moment for it (``for_frame(..., wait_s)``), and past the newest pose it extrapolates. Pan + left is the azimuth - right in
-image terms (base yaw added); tilt + down is the elevation. An azimuth that wraps past +-pi with
-the base's yaw is unwrapped against the pose before it.
+moment for it (``for_frame(..., wait_s)``), and past the newest pose it extrapolates. Pan + left
+is the azimuth - right in image terms (base yaw added); tilt + down is the elevation. An azimuth
+that wraps past +-pi with the base's yaw is unwrapped against the pose before it.
 """
 from __future__ import annotations
 

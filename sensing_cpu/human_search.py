@@ -574,7 +574,8 @@ class HumanSearch:
         return cv2.morphologyEx(fg, cv2.MORPH_CLOSE, self._kernel, iterations=2)  # close the body's gaps
 
     def _largest(self, fg: np.ndarray) -> Person | None:
-        """The largest region of the foreground, if it is big enough to be a person."""
+        """The largest region of the foreground that can be a person (not a thin upright one inside the view),
+        if it is big enough to be one."""
         n, labels, stats, centroids = components(fg)
         if n <= 1:
             return None
