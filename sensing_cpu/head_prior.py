@@ -24,6 +24,13 @@ STALE_S = 0.25
 EXTRAPOLATE_S = 0.05
 #: The head turns when its last two poses differ by more than this (rad): only then a look-up waits.
 TURNING_RAD = 1e-4
+#: While the head turns, a frame waits up to this many pose periods for the pose after its moment.
+WAIT_PERIODS = 2.0
+
+
+def pose_wait_s(rate_hz: float) -> float:
+    """How long a frame may wait for the pose after its moment, with poses at ``rate_hz`` (0: none)."""
+    return WAIT_PERIODS / rate_hz if rate_hz > 0 else 0.0
 
 
 class HeadPrior:

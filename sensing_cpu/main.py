@@ -19,7 +19,7 @@ from common.keys import KeySpace
 from common.messages import HeadPose, SensingState
 from common.zenoh_session import Inbox, open_session
 from sensing_cpu import debug_overlay
-from sensing_cpu.head_prior import HeadPrior
+from sensing_cpu.head_prior import HeadPrior, pose_wait_s
 from sensing_cpu.pipeline import SensingPipeline
 from sensing_cpu.sources import SourceContext, open_source
 from sensing_cpu.stats import StageTimer
@@ -48,9 +48,8 @@ class Sensing:
         self.token = self.session.liveliness().declare_token(self.keys.alive("sensing"))
         self.camera_ok = True
         self.head = HeadPrior(cfg.sensing.head_pose_lag_s)
-        # While the head turns, a frame waits up to two pose periods for the pose of its moment.
-        rate_hz = cfg.motion.head_pose_rate_hz
-        self._pose_wait_s = 2.0 / rate_hz if rate_hz > 0 else 0.0
+        # While the head turns, a frame waits up to two pose periods for the pose after its moment.
+        self._pose_wait_s = pose_wait_s(cfg.motion.head_pose_rate_hz)
         # The head's servo pose moves the view only under the ``head`` camera motion model.
         if self.pipeline.human.motion == "head":
             self.inbox.subscribe(self.session, self.keys.motion_head, HeadPose.decode, self.head.add)

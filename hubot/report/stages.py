@@ -14,12 +14,13 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
+from common.config.motion import MotionConfig
 from common.config.perception import SensingConfig, Ssga1Config
 from common.errors import MessageError
 from common.messages import CameraFrame, HeadPose
 from hubot import mcap_io
 from hubot.report.session import Session
-from sensing_cpu.head_prior import HeadPrior
+from sensing_cpu.head_prior import HeadPrior, pose_wait_s
 from sensing_cpu.pipeline import SensingPipeline
 from sensing_cpu.resolution import reduce as downscale
 
@@ -89,14 +90,16 @@ def _stages(number: int, image: np.ndarray, pipe: SensingPipeline, r) -> Stages:
 
 
 def session_frames(s: Session, use_head_pose: bool = True) -> Iterator[Frame]:
-    """The recorded camera frames in order, each with the head pose recorded before it (None without one)."""
+    """The recorded camera frames in order, each with the head pose the live process took for it (None without one):
+    from the poses recorded before it and those within the wait for the pose after it (``head_prior.pose_wait_s``)."""
     clock = [0.0]
     prior = HeadPrior(0.0, clock=lambda: clock[0])
     heads = iter(sorted(s.heads, key=lambda h: h[0]) if use_head_pose else ())
     pending = next(heads, None)
+    wait_s = pose_wait_s(MotionConfig().head_pose_rate_hz)
     for number in sorted(s.camera):
         t_s = s.camera_t_ns.get(number, 0) / 1e9
-        while pending is not None and pending[0] / 1e9 <= t_s:
+        while pending is not None and pending[0] / 1e9 <= t_s + wait_s:
             clock[0] = pending[0] / 1e9
             try:
                 prior.add(HeadPose.decode(pending[1]))

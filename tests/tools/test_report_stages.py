@@ -76,20 +76,22 @@ def test_fig4_draws_every_template_and_the_best_one_apart(scene, tmp_path):
     assert (tmp_path / name).read_bytes()[:8] == PNG
 
 
-def test_session_frames_give_each_frame_the_head_pose_recorded_before_it():
+def test_session_frames_give_each_frame_the_head_pose_the_live_process_took():
     s = Session(path=None, prefix="hubot")
     for n in range(4):
         img = np.full((12, 16, 3), 10 * n, np.uint8)
         s.camera[n] = mcap_io.encode("camera", CameraFrame(n, n / 30, img).encode())[1]
         s.camera_t_ns[n] = int(1e9 + n * 1e8)
-    # Poses 0.05 s before frames 1 and 3 (none before frame 0); frame 2 takes the newest before it.
-    s.heads = [(int(1e9 + 0.5e8), HeadPose(0.1, -0.2).encode()), (int(1e9 + 2.5e8), HeadPose(0.3, 0.0).encode())]
+    # Poses at 1.05, 1.25 and 1.32 s; frames at 1.0 (none yet), 1.1 and 1.2 (the first one only: the next
+    # is further away than the 40 ms the live process waits), 1.3 (between the second and the third).
+    s.heads = [(int(1e9 + 0.5e8), HeadPose(0.1, -0.2).encode()), (int(1e9 + 2.5e8), HeadPose(0.3, 0.0).encode()),
+               (int(1e9 + 3.2e8), HeadPose(0.5, 0.0).encode())]
     got = list(stages.session_frames(s))
     assert [g[0] for g in got] == [0, 1, 2, 3] and [int(g[1][0, 0, 0]) for g in got] == [0, 10, 20, 30]
     heads = [g[2] for g in got]
     assert heads[0] is None
     assert heads[1] == pytest.approx((-0.1, -0.2)) and heads[2] == pytest.approx((-0.1, -0.2))
-    assert heads[3] == pytest.approx((-0.3, 0.0))
+    assert heads[3] == pytest.approx((-(0.3 + 0.2 * 5 / 7), 0.0))
     assert all(h is None for _, _, h in stages.session_frames(s, use_head_pose=False))
 
 
