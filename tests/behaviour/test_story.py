@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -25,14 +26,16 @@ SCENE = ["--set", "sim.person_seeded_path=true", "--set", "sim.person_bearing_ra
 
 
 class Story:
-    """Events in order and the sim's truth (person in the image, hands) as they arrive."""
+    """Events in order, the sim's truth (person in the image, hands) and what sensing saw, as they arrive."""
 
     def __init__(self, stack) -> None:
         self.events: list[dict] = []
         self.truth: list[dict] = []
+        self.seen: list[dict] = []  # hubot/sensing/human, with the test's clock (for a failure's message)
         self.lock = threading.Lock()
         self.subs = [stack.session.declare_subscriber(stack.keys.motion_events, self._event),
-                     stack.session.declare_subscriber(stack.keys.sim_truth, self._truth)]
+                     stack.session.declare_subscriber(stack.keys.sim_truth, self._truth),
+                     stack.session.declare_subscriber(stack.keys.sensing_human, self._seen)]
 
     def _event(self, sample) -> None:
         with self.lock:
@@ -41,6 +44,22 @@ class Story:
     def _truth(self, sample) -> None:
         with self.lock:
             self.truth.append(json.loads(sample.payload.to_bytes()))
+
+    def _seen(self, sample) -> None:
+        with self.lock:
+            self.seen.append(dict(json.loads(sample.payload.to_bytes()), received=time.time()))
+
+    def sightings(self, until_s: float) -> str:
+        """What sensing reported as a person up to ``until_s`` (wall clock), a line per change of box."""
+        with self.lock:
+            seen = [h for h in self.seen if h["received"] <= until_s]
+        lines, last = [], None
+        for h in seen:
+            box = tuple(round(x) for x in h["bbox"]) if h.get("detected") and h.get("bbox") else None
+            if box != last:
+                lines.append(f"  {h['received'] - until_s:+6.2f} s frame {h['frame']}: {box or 'nobody'}")
+                last = box
+        return "\n".join(lines[-30:])
 
     def of(self, kind: str) -> list[dict]:
         with self.lock:
@@ -103,8 +122,11 @@ def test_finds_centres_learns_two_gestures_and_answers_a_repeat_on_both_arms(tmp
     # picked by the wall-clock stamps both processes put on (the two keys may arrive out of step).
     window = [t for t in truth if changed["stamp"] - CENTRED_HOLD_S <= t["stamp"] <= changed["stamp"]]
     at = [t for t in window if t.get("person") and t["person"].get("centroid_px")]
-    assert at, (f"no view of the person when search handed over ({len(window)} truth frames in the hold); "
-                f"the events:\n{story.describe()}")
+    entered = next((f"{t['stamp'] - changed['stamp']:+.2f} s" for t in present), "never")
+    assert at, (f"no view of the person when search handed over ({len(window)} truth frames in the hold; the "
+                f"person came in {entered} from it); "
+                f"what sensing took for a person, from the hand-over:\n{story.sightings(changed['stamp'])}"
+                f"\nthe events:\n{story.describe()}")
     u, v = np.median([t["person"]["centroid_px"] for t in at], axis=0)
     assert abs(u - 80) <= 16, (u, v)
     assert "centred" in changed["detail"]["reason"]
