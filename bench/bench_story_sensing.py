@@ -42,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     cfg = load_config(overrides=args.set)
-    frames = list(stages.session_frames(session.load(args.recording), cfg.sensing.motion_model() == "head"))
+    frames = list(stages.session_frames(session.load(args.recording), cfg.sensing.motion_model() == "head",
+                                         cfg.motion.head_pose_rate_hz))
     pipe = SensingPipeline(cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg)
     turning, still = [], []
     for number, image, head in frames:

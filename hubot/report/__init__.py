@@ -56,7 +56,8 @@ def _stage_figures(s: Session, cfg: Config, out: Path) -> tuple[list[dict[str, s
     if target is None:
         return [], "no Figs. 3-4: the recording holds no camera frames"
     head = cfg.sensing.motion_model() == "head"
-    st = stages.replay(stages.session_frames(s, head), cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg, target)
+    frames = stages.session_frames(s, head, cfg.motion.head_pose_rate_hz)
+    st = stages.replay(frames, cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg, target)
     if st is None:
         return [], f"no Figs. 3-4: the recorded frames replayed show no person from frame {target} on"
     poses = " and the head poses recorded with them" if head else ""

@@ -89,14 +89,15 @@ def _stages(number: int, image: np.ndarray, pipe: SensingPipeline, r) -> Stages:
                   None if m is None else (m.u, m.v, m.r, m.score), r.tracked.region if r.tracked else None)
 
 
-def session_frames(s: Session, use_head_pose: bool = True) -> Iterator[Frame]:
+def session_frames(s: Session, use_head_pose: bool = True, head_pose_rate_hz: float = MotionConfig.head_pose_rate_hz) -> Iterator[Frame]:
     """The recorded camera frames in order, each with the head pose the live process took for it (None without one):
-    from the poses recorded before it and those within the wait for the pose after it (``head_prior.pose_wait_s``)."""
+    from the poses recorded before it and those within the wait for the pose after it (``head_prior.pose_wait_s``
+    at the run's ``motion.head_pose_rate_hz``)."""
     clock = [0.0]
     prior = HeadPrior(0.0, clock=lambda: clock[0])
     heads = iter(sorted(s.heads, key=lambda h: h[0]) if use_head_pose else ())
     pending = next(heads, None)
-    wait_s = pose_wait_s(MotionConfig().head_pose_rate_hz)
+    wait_s = pose_wait_s(head_pose_rate_hz)
     for number in sorted(s.camera):
         t_s = s.camera_t_ns.get(number, 0) / 1e9
         while pending is not None and pending[0] / 1e9 <= t_s + wait_s:
