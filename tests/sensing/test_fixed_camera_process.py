@@ -2,9 +2,9 @@
 ``hubot-sensing --camera file:CLIP`` as a real process at the clip's own rate, its hand samples on Zenoh scored
 against the clip's truth; the state names the camera motion model (``fixed`` for a file).
 
-Today the process follows the view from the image on this clip (follow_view=true, no head pose for a file)
-and finds the glove on none of the visible frames, as the issue reports for its clip; its state has no
-``camera_motion``.
+Before the camera motion models, the process followed the view from the image on this clip (follow_view=true,
+no head pose for a file) and found the glove on none of the visible frames, and its state had no
+``camera_motion``: this test failed there.
 """
 from __future__ import annotations
 
