@@ -10,6 +10,7 @@ step would push past are taken out of it (an active set).
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dpbsv as _pbsv
 
 from motion_cpu.planning import kinematics
 from motion_cpu.planning.fitness import TrajectoryFitness
@@ -17,13 +18,10 @@ from motion_cpu.planning.fitness import TrajectoryFitness
 #: One analytic Jacobian of a whole trajectory costs about this many eq. (7) evaluations of it
 #: (measured: ~2.5x the FK of the same configurations); the budget counts it so.
 JACOBIAN_COST_EVALS = 3
-#: The step's block-tridiagonal system is one dense solve up to DENSE_MAX_M configurations and is
-#: solved in chunks of CHUNK_M configurations above. Per step, 4 starts, CPU on a loaded 2-core
-#: machine: one dense solve of all 4m joints 0.25-0.4 ms at m = 10 and 0.5-0.8 ms at m = 20, but
-#: 7-20 ms at m = 30 and 20-120 ms at m = 40 (multi-threaded BLAS spinning against other work);
-#: in chunks of 6, 0.6 ms at m = 24 and 0.8 ms at m = 34 (chunks of 12: 1.0 and 1.8 ms).
-DENSE_MAX_M = 12
-CHUNK_M = 6
+#: Half-bandwidth of the step's matrix with the joints of configuration p at rows 4p..4p+3: a joint
+#: is coupled with the other joints of its configuration (<= 3 rows away) and with itself in the
+#: neighbouring configurations (4 rows away).
+BANDWIDTH = 4
 #: Distances below this (m) are treated as this in the majoriser's weight 1 / d.
 DISTANCE_FLOOR_M = 1e-9
 
@@ -40,11 +38,10 @@ class GaussNewton:
     """Damped Gauss-Newton steps for k trajectories at once (one batch) on a :class:`TrajectoryFitness`.
 
     The step's matrix is block tridiagonal (f_d couples a configuration only with its neighbours;
-    the position term is one 4x4 block per configuration). Above ``DENSE_MAX_M`` configurations
-    it is solved chunk by chunk (``CHUNK_M`` configurations each) rather than as one dense
-    (4m x 4m) system: the same step, many times cheaper at the m a gesture gets (20-40), and
-    without the multi-threaded BLAS calls whose threads spin against other work on a loaded
-    2-core machine.
+    the position term is one 4x4 block per configuration), so it is solved as a band of
+    half-width ``BANDWIDTH`` by a banded Cholesky factorisation: O(m) per start, single-threaded,
+    where a dense (4m x 4m) solve is O(m^3) and its multi-threaded BLAS calls spin against
+    other work on a loaded 2-core machine.
     """
 
     def __init__(self, fitness: TrajectoryFitness, lo: np.ndarray, hi: np.ndarray, k: int):
@@ -87,42 +84,22 @@ class GaussNewton:
             a[..., idx, idx] += held
             g = np.where(held, 0.0, g)
             b[held[:, :-1] | held[:, 1:]] = 0.0
-        # The matrix H (4m x 4m) is block tridiagonal; it is solved by the block Thomas algorithm
-        # over chunks of CHUNK_M configurations (up to DENSE_MAX_M: one plain dense solve). Padding
-        # configurations (identity rows, no coupling) fill the last chunk.
-        c = m if m <= DENSE_MAX_M else CHUNK_M
-        n = -(-m // c)
-        mp = n * c
-        h = np.zeros((k, mp, 4, mp, 4))
-        rows = np.arange(mp)
-        diag = np.broadcast_to(np.eye(4), (k, mp, 4, 4)).copy()
-        diag[:, :m] = a
-        h[:, rows, :, rows, :] = np.moveaxis(diag, 0, 1)
-        off = np.arange(m - 1)
-        h[:, off, idx[:, None], off + 1, idx[:, None]] = np.swapaxes(b, 1, 2)  # (k, 4, m-1)
-        h[:, off + 1, idx[:, None], off, idx[:, None]] = np.swapaxes(b, 1, 2)
-        rhs = np.zeros((k, mp * 4))
-        rhs[:, :4 * m] = -g.reshape(k, -1)
-        if n == 1:
-            delta = np.linalg.solve(h.reshape(k, 4 * mp, 4 * mp), rhs[..., None])[..., 0]
-        else:
-            h6 = h.reshape(k, n, 4 * c, n, 4 * c)
-            y = rhs.reshape(k, n, 4 * c, 1).copy()
-            inv = np.empty((k, n, 4 * c, 4 * c))
-            s_j = h6[:, 0, :, 0, :]
-            for j in range(n):
-                if j > 0:
-                    lower = h6[:, j, :, j - 1, :]                       # = upper(j-1) transposed
-                    t = lower @ inv[:, j - 1]
-                    s_j = h6[:, j, :, j, :] - t @ h6[:, j - 1, :, j, :]
-                    y[:, j] -= t @ y[:, j - 1]
-                inv[:, j] = np.linalg.inv(s_j)
-            out = np.empty_like(y)
-            out[:, n - 1] = inv[:, n - 1] @ y[:, n - 1]
-            for j in range(n - 2, -1, -1):
-                out[:, j] = inv[:, j] @ (y[:, j] - h6[:, j, :, j + 1, :] @ out[:, j + 1])
-            delta = out.reshape(k, -1)
-        return np.clip(x + delta[:, :4 * m].reshape(x.shape), self.lo, self.hi)
+        # The matrix H (4m x 4m) is symmetric positive definite and banded: within a configuration's
+        # 4x4 block the joints are at most 3 apart, and f_d couples a joint only with itself in the
+        # neighbouring configurations, 4 apart. So one banded Cholesky solve (LAPACK dpbsv) per start.
+        delta = np.empty((k, 4 * m))
+        band = np.zeros((k, BANDWIDTH + 1, m, 4))               # LAPACK's upper band storage
+        band[:, BANDWIDTH] = a[..., idx, idx]
+        for d in range(1, 4):                                   # within a block: H[4p+r, 4p+r+d]
+            band[:, BANDWIDTH - d, :, d:] = a[..., idx[:4 - d], idx[d:]]
+        band[:, 0, 1:] = b                                      # between blocks: H[4p+j, 4(p+1)+j]
+        band = band.reshape(k, BANDWIDTH + 1, 4 * m)
+        rhs = -g.reshape(k, -1)
+        for i in range(k):
+            _, delta[i], info = _pbsv(band[i], rhs[i])
+            if info != 0:  # not positive definite (cannot happen with the damping): no step from this start
+                delta[i] = 0.0
+        return np.clip(x + delta.reshape(x.shape), self.lo, self.hi)
 
     def accepted(self, ok: np.ndarray) -> None:
         """Levenberg-Marquardt: relax the damping after a kept step, raise it after a refused one."""

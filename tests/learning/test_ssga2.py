@@ -176,14 +176,14 @@ def test_more_local_rounds_never_return_a_worse_plan():
     assert three.fitness <= one.fitness + 1e-12
 
 
-def test_block_tridiagonal_step_is_the_dense_gauss_newton_step():
-    """The step (one dense solve up to DENSE_MAX_M configurations, chunk by chunk above) equals a dense
-    (4m x 4m) solve built by hand, with joints held at limits."""
-    from motion_cpu.planning.local_search import DENSE_MAX_M, GaussNewton, _difference_hessian
+def test_banded_step_is_the_dense_gauss_newton_step():
+    """The step (a banded Cholesky solve) equals a dense (4m x 4m) solve built by hand, with joints
+    held at limits, for a few configurations and for a gesture's many."""
+    from motion_cpu.planning.local_search import GaussNewton, _difference_hessian
 
     lo, hi = arm_limits("right")
     rng = np.random.default_rng(4)
-    for m, start in [(7, None), (7, np.zeros(4)), (DENSE_MAX_M + 3, None), (DENSE_MAX_M + 3, np.zeros(4))]:
+    for m, start in [(3, np.zeros(4)), (7, None), (7, np.zeros(4)), (33, None), (33, np.zeros(4))]:
         _, targets = reachable_path("right", m, rng)
         fit = TrajectoryFitness(targets, "right", 0.05, start)
         x = rng.uniform(lo, hi, size=(3, m, 4))
