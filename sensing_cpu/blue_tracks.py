@@ -56,6 +56,9 @@ class BlueTrack:
     peak_area: float = 0.0  # the largest area it showed: its size when nothing hid part of it
     oversize: int = 0  # frames in a row its blob was too large for a hand on the person
     piece: bool = False  # not a glove for now: a piece of a larger blue object (it may become one)
+    #: Born beside a blue object too large for a hand (a sleeve cut off by the forearm): it becomes the glove only
+    #: once it shows whole, inside the image (a sleeve that runs out of the frame looks hand-sized there).
+    beside_big: bool = False
 
     def predict(self) -> tuple[float, float]:
         k = self.missed + 1
@@ -198,11 +201,19 @@ class BlueTracks:
         return self.glove_area is not None and self.stats[b, cv2.CC_STAT_AREA] < SMALL_SHARE * self.glove_area
 
     def _promote_pieces(self, owners: dict[int, list[BlueTrack]], labels: np.ndarray, person: np.ndarray) -> None:
-        """A piece alone on a blob that is now away from the large object, hand-sized and on the person: the glove."""
+        """A piece alone on a blob that is now away from the large object, hand-sized, a disc's shape and on the
+        person: the glove. One born beside a large object must also show whole (touch no side of the image)."""
         for b, ts in owners.items():
-            if len(ts) == 1 and ts[0].piece and not self._is_piece(b, labels) and not self._too_small(b) \
+            t = ts[0] if len(ts) == 1 else None
+            if t is not None and t.piece and (not t.beside_big or self._whole_in_view(b, labels)) \
+                    and not self._is_piece(b, labels) and not self._too_small(b) and self._compact(b, COMPACT_ASPECT) \
                     and self._on_person(b, labels, person):
-                ts[0].piece, ts[0].glove, ts[0].oversize = False, True, 0
+                t.piece, t.glove, t.oversize = False, True, 0
+
+    def _whole_in_view(self, b: int, labels: np.ndarray) -> bool:
+        """Blob ``b`` touches no side of the image: its size and shape are its own, not where the frame cuts it."""
+        x, y, w, h = (int(v) for v in self.stats[b, :4])
+        return x > 0 and y > 0 and x + w < labels.shape[1] and y + h < labels.shape[0]
 
     def _demote_oversize(self, owners: dict[int, list[BlueTrack]], person: np.ndarray) -> None:
         """A glove track on a blob too large for a hand on this person, ``OVERSIZE_FRAMES`` in a row, is not the glove."""
@@ -239,16 +250,18 @@ class BlueTracks:
             d = float(np.hypot(centre[0] - pu, centre[1] - pv))
             if d <= self._gate(t) + 0.5 * np.sqrt(area) and d < best:
                 best, glove = d, t.glove
-        piece = False
+        piece = beside_big = False
         if glove is None and self._cut_off_glove(centre, area, gloves_before):
             glove = True  # a piece of the glove, whatever its shape
         elif glove is None:
             glove = bool(person is not None and self._on_person(b, labels, person))
-            if glove and (self._is_piece(b, labels) or self._too_small(b)):
-                glove, piece = False, True
+            if glove:
+                beside_big = self._is_piece(b, labels)
+                if beside_big or self._too_small(b):
+                    glove, piece = False, True
         self._next += 1
         return BlueTrack(self._next, float(centre[0]), float(centre[1]), 0.0, 0.0, area, glove, component=b,
-                         peak_area=area, piece=piece)
+                         peak_area=area, piece=piece, beside_big=beside_big)
 
     def _on_person(self, b: int, labels: np.ndarray, person: np.ndarray) -> bool:
         """Most of the blob lies in the person's region, and that region is mostly not the blob: a body is attached."""

@@ -37,10 +37,8 @@ def blue_in_view_without_glove(steps) -> int:
                and any(b["in_view"] for b in s.truth.get("blue", [])))
 
 
-#: Known limits (docs/sensing.md, "Blue that is not a glove"): while the head pans, lit pieces of dark or
-#: glove-blue clothing cut off by the arm pass for a glove on 3-8 % of the frames; a glove that has just left
-#: a shirt of its own blue is a piece of it for a few frames. Strict: a fix shows as an unexpected pass.
-CLOTHES_WHILE_PANNING = "a lit piece of clothing cut off by the arm while the head pans"
+#: Known limit (docs/sensing.md, "Blue that is not a glove"): a glove that has just left a shirt of its own blue
+#: is a piece of it for a few frames. Strict: a fix shows as an unexpected pass.
 AFTER_A_SHIRT_OF_ITS_BLUE = "the glove is a piece of a shirt of its own blue for a few frames after leaving it"
 
 
@@ -49,9 +47,11 @@ def known_limit(names: list[str], limits: dict[str, str]) -> list:
             for n in names]
 
 
-@pytest.mark.parametrize("name", known_limit(BLUE_SCENES, {"pan_navy_shirt": CLOTHES_WHILE_PANNING,
-                                                          "pan_blue_shirt": CLOTHES_WHILE_PANNING}))
+@pytest.mark.parametrize("name", BLUE_SCENES)
 def test_blue_that_is_not_a_glove_is_not_reported(scene_run, name):
+    """On the panning shirts a sleeve cut off by the arm, at the image's side, was taken for the glove on 3.3 %
+    (navy) and 8.1 % (glove-blue) of the frames; a piece of clothing now becomes the glove only once its blob
+    is a hand's shape and lies whole inside the image (``BlueTracks._promote_pieces``)."""
     steps = scene_run(name)
     assert blue_in_view_without_glove(steps) >= 50  # what the scene is about
     s = score(steps)
