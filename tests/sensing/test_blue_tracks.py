@@ -101,3 +101,46 @@ def test_a_second_blob_of_a_glove_s_size_next_to_the_glove_is_not_a_piece_of_it(
     t.update(np.maximum(glove, ball), np.maximum(PERSON, glove))
     labels = sorted((round(x.u), x.glove) for x in t.tracks)
     assert [glove for _, glove in labels] == [False, True], labels
+
+
+def _box(mask: np.ndarray, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
+    out = mask.copy()
+    out[y0:y1, x0:x1] = 1
+    return out
+
+
+def test_a_strip_of_clothing_becomes_the_glove_only_in_a_disc_s_shape():
+    """A sleeve's edge on the person (a strip: a piece) that widens to a box 3x as long as wide stays a piece;
+    only a hand's shape (at most 2x as long as wide) is the glove (the navy sleeve while the head panned)."""
+    t = tracks()
+    empty = np.zeros_like(PERSON)
+    for _ in range(3):
+        strip = _box(empty, 40, 64, 70, 77)  # 7 x 24 px
+        t.update(strip, on_person(strip))
+    assert t.glove_track() is None and t.tracks[0].piece
+    for _ in range(5):
+        strip = _box(empty, 40, 64, 70, 78)  # 8 x 24 px: exactly 3x, not a strip any more, not a disc either
+        t.update(strip, on_person(strip))
+        assert t.glove_track() is None, "a box 3x as long as wide was taken for the glove"
+    hand = _box(empty, 42, 60, 68, 80)  # 12 x 18 px
+    t.update(hand, on_person(hand))
+    assert t.glove_track() is not None and t.glove_track().ident == t.tracks[0].ident
+
+
+def test_a_piece_born_beside_a_shirt_is_the_glove_only_once_it_shows_whole_in_the_image():
+    """A piece of sleeve born beside the shirt's blob, that moves away from it along the image's top edge in a
+    hand's shape, is cut there by the frame: not the glove until it lies whole inside the image."""
+    t = BlueTracks(min_area_px=4, gate_px=6.0, keep_frames=15, piece_gap_px=16.0)
+    shirt = _box(np.zeros_like(PERSON), 10, 80, 60, 100)  # too large for a hand on this person
+    pieces = [(0, 6, x0, x0 + 20) for x0 in (38, 35)]             # a 20 x 6 strip near the shirt
+    pieces += [(0, 14, x0, x0 + 20) for x0 in range(32, -1, -3)]  # a hand's box at the top edge, away from it
+    for y0, y1, x0, x1 in pieces:
+        mask = _box(shirt, y0, y1, x0, x1)
+        t.update(mask, on_person(mask))
+        g = t.glove_track()
+        assert g is None, f"the piece at the image's top edge (box x {x0}..{x1}) was taken for the glove"
+    for y0 in range(3, 30, 3):  # down into the image, whole
+        mask = _box(shirt, y0, y0 + 14, 2, 22)
+        t.update(mask, on_person(mask))
+    g = t.glove_track()
+    assert g is not None and abs(g.u - 12.0) < 1.0, [(x.u, x.v, x.glove, x.piece) for x in t.tracks]
