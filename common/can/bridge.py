@@ -22,7 +22,7 @@ from can_remote.protocol import RemoteProtocolBase
 from can_remote.server import ClientRequestHandler, RemoteServer, RemoteServerError, RemoteServerProtocol
 from can_remote.websocket import WebSocket, WebsocketClosed, get_accept_key
 
-from common.can.fast_websocket import FastWebSocket
+from common.can.fast_websocket import FastWebSocket, binary_message
 from common.cli.flags import add_common_flags
 from common.cli.process import beat, load_or_die, run_process
 from common.config import Config
@@ -40,6 +40,8 @@ REQUEST_TIMEOUT_S = 5.0
 REQUEST_DEADLINE_S = 5.0
 #: At most this many WebSocket clients at once (the sim, the motion process, a few tools).
 MAX_CLIENTS = 16
+#: At most this many frames queued for a client go out in one write (a servo bank's cycle is ~14).
+SEND_BATCH = 64
 
 
 def check_port_free(host: str, port: int) -> None:
@@ -84,6 +86,31 @@ class _Protocol(RemoteServerProtocol):
         self.running = True
         self._send_tasks = {}
         self._send_thread = threading.Thread(target=self._send_to_client, daemon=True)
+
+    def _send_to_client(self) -> None:
+        """The bus's frames to the client; those already queued go together in one write (the library: one each).
+
+        Nothing waits to fill a batch: the first frame goes as soon as it comes, with whatever came with it.
+        """
+        while self.running:
+            try:
+                batch, msg = [], self.bus.recv(0.5)
+                while msg is not None:
+                    batch.append(msg)
+                    msg = self.bus.recv(0.0) if len(batch) < SEND_BATCH else None
+            except Exception as err:  # as the library does: the client hears of it, the thread goes on
+                log.exception(err)
+                self.send_error(err)
+                continue
+            if not batch:
+                continue
+            if self._use_binary:
+                self._ws.send_binary_many([binary_message(m) for m in batch])
+            else:
+                for m in batch:
+                    self.send_msg(m)
+        log.debug("bridge client's bus closed")
+        self.bus.shutdown()
 
     def _receive_from_client(self) -> None:
         while self.running:

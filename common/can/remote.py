@@ -16,10 +16,9 @@ from urllib.parse import urlparse
 
 import can
 from can_remote.client import RemoteBus, RemoteClientProtocol
-from can_remote.protocol import BINARY_MESSAGE_TYPE, BINARY_MSG_STRUCT, IS_EXTENDED_ID, IS_REMOTE_FRAME
 from can_remote.websocket import get_accept_key
 
-from common.can.fast_websocket import FastWebSocket
+from common.can.fast_websocket import FastWebSocket, binary_message
 from common.errors import BusError
 
 #: The handshake header that carries the token.
@@ -134,9 +133,7 @@ class TokenRemoteBus(RemoteBus):
         for m in msgs:
             if m.is_fd or m.is_error_frame:
                 raise ValueError("send_many carries classic data and remote frames only")
-            flags = (IS_EXTENDED_ID if m.is_extended_id else 0) | (IS_REMOTE_FRAME if m.is_remote_frame else 0)
-            payloads.append(bytes((BINARY_MESSAGE_TYPE,)) + BINARY_MSG_STRUCT.pack(m.timestamp, m.arbitration_id,
-                                                                                 m.dlc, flags) + bytes(m.data))
+            payloads.append(binary_message(m))
         self.remote_protocol._ws.send_binary_many(payloads)
 
     def shutdown(self) -> None:

@@ -69,3 +69,37 @@ def test_a_batch_over_the_bridge_reaches_another_client_whole_and_in_order(tmp_p
         receiver.shutdown()
     finally:
         bridge.close()
+
+
+def test_frames_split_across_reads_and_many_in_one_read_come_back_whole():
+    """The reader's buffer: one recv may hold many frames, or a frame may arrive a few bytes at a time."""
+    a, b = socket.socketpair()
+    client = FastWebSocket(None, "can.binary+json.v1", sock=a)
+    client.mask = True
+    reader = FastWebSocket(None, "can.binary+json.v1", sock=b)
+    payloads = [bytearray(os.urandom(k)) for k in (3, 0, 130, 70000, 7)]
+    wire = b"".join(client.encode_frame(BINARY, p) for p in payloads)
+    a.sendall(wire)  # all at once: the first read takes several frames
+    assert [reader.read_frame() for _ in payloads] == [(BINARY, p) for p in payloads]
+    assert not reader.wait(0.0)  # nothing left over
+
+    def dribble() -> None:
+        for i in range(0, len(wire), 7):  # 7 bytes at a time: headers and payloads split
+            a.sendall(wire[i:i + 7])
+    t = threading.Thread(target=dribble)
+    t.start()
+    assert [reader.read_frame() for _ in payloads] == [(BINARY, p) for p in payloads]
+    t.join(5)
+
+
+def test_a_frame_longer_than_the_limit_closes_the_connection_and_is_not_read():
+    from can_remote.websocket import WebsocketClosed
+
+    from common.can.fast_websocket import MAX_FRAME_BYTES
+
+    a, b = socket.socketpair()
+    reader = FastWebSocket(None, "can.binary+json.v1", sock=b)
+    a.sendall(bytes((0x82, 127)) + (2 ** 62).to_bytes(8, "big"))  # a header announcing 4 EiB
+    with pytest.raises(WebsocketClosed) as err:
+        reader.read_frame()
+    assert err.value.code == 1009 and f"the longest read is {MAX_FRAME_BYTES}" in err.value.reason
