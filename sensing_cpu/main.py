@@ -5,24 +5,33 @@ and announces itself with the liveliness token hubot/alive/sensing.
 """
 from __future__ import annotations
 
-import argparse
-import contextlib
-import logging
-import sys
-import threading
-import time
+import os
 
-from common.cli.flags import add_common_flags
-from common.cli.process import beat, load_or_die, run_process
-from common.config import Config
-from common.keys import KeySpace
-from common.messages import HeadPose, SensingState
-from common.zenoh_session import Inbox, open_session
-from sensing_cpu import debug_overlay
-from sensing_cpu.head_prior import HeadPrior, pose_wait_s
-from sensing_cpu.pipeline import SensingPipeline
-from sensing_cpu.sources import SourceContext, open_source
-from sensing_cpu.stats import StageTimer
+#: The pipeline is one core's work: numpy's BLAS runs on one thread (set before numpy loads; a user's own
+#: setting is kept). With a thread per core its workers spun in sched_yield beside the other processes.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import logging  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+
+import cv2  # noqa: E402
+
+from common.cli.flags import add_common_flags  # noqa: E402
+from common.cli.process import beat, load_or_die, run_process  # noqa: E402
+from common.config import Config  # noqa: E402
+from common.keys import KeySpace  # noqa: E402
+from common.messages import HeadPose, SensingState  # noqa: E402
+from common.zenoh_session import Inbox, open_session  # noqa: E402
+from sensing_cpu import debug_overlay  # noqa: E402
+from sensing_cpu.head_prior import HeadPrior, pose_wait_s  # noqa: E402
+from sensing_cpu.pipeline import SensingPipeline  # noqa: E402
+from sensing_cpu.sources import SourceContext, open_source  # noqa: E402
+from sensing_cpu.stats import StageTimer  # noqa: E402
 
 log = logging.getLogger("hubot.sensing")
 READ_TIMEOUT_S = 0.2
@@ -39,6 +48,7 @@ class Sensing:
         stack.callback(self.session.close)
         ctx = SourceContext(cfg.sensing, self.session, self.keys.sim_camera, self.inbox)
         self.source = stack.enter_context(open_source(cfg.sensing.camera, ctx))
+        cv2.setNumThreads(1)  # OpenCV's stages on this thread, as the pipeline is measured (docs/sensing.md)
         self.pipeline = SensingPipeline(cfg.sensing, cfg.ssga1, cfg.camera.hfov_deg)
         self.timer = StageTimer()
         self.human_pub = self.session.declare_publisher(self.keys.sensing_human)
