@@ -245,10 +245,14 @@ def test_the_driver_survives_a_flood_counts_foreign_frames_and_latches_the_estop
         except AssertionError as err:
             raise AssertionError(f"{err}: {off()} {report}") from None
         assert driver.forged_states > 0
-        kinds = {k for k, _ in events}
+        # At most one event per kind per second, over the time the events were collected: the wait above for the
+        # measured pose goes on after the flood, and its events count too (bounded by the flood's time alone, one
+        # more in that wait failed the check by 0.01 s once).
+        seen, collected_s = list(events), time.monotonic() - t0
+        kinds = {k for k, _ in seen}
         assert {"foreign_frame", "forged_state"} <= kinds
-        for kind in kinds:  # at most one event per kind per second
-            assert sum(1 for k, _ in events if k == kind) <= elapsed_s + 2, kind
+        for kind in kinds:
+            assert sum(1 for k, _ in seen if k == kind) <= collected_s + 2, (kind, collected_s)
         assert grown < MEMORY_SLACK_B, f"memory grew {grown} B over the flood: {grown_where()}"
     finally:
         driver.close()
